@@ -241,8 +241,10 @@ def build(config: SledConfig) -> SledModel:
     sled_geoms = []
 
     def sled_box(name: str, pos, size, quat=(1, 0, 0, 0)) -> None:
+        # priority 1: MuJoCo takes a contact's friction from the geom of higher priority (the larger of the two at
+        # equal priority), so without it the occupant geoms' default 1.0 would override the preset's coefficient.
         spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=pos, size=size, quat=quat,
-                                friction=(mu_f, 0.005, 0.0001), contype=0, conaffinity=1,
+                                friction=(mu_f, 0.005, 0.0001), priority=1, contype=0, conaffinity=1,
                                 rgba=(0.45, 0.45, 0.5, 1))
         sled_geoms.append(name)
 
@@ -314,8 +316,9 @@ def build(config: SledConfig) -> SledModel:
                     for c in [(a, b, c) for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)])
         cx = data.geom_xpos[pid]
         # Face 0.07 m half-wide so the two faces (knees 0.154 m apart) do not touch; 0.10 m half-high.
+        # Knee-face friction: the preset's sled-surface coefficient [A: no knee-bolster value was found].
         bolsters.append(foam.add_bolster(spec, f"bolster_{s}", "world", (front + config.gap_m, cx[1], cx[2]),
-                                         (-1.0, 0.0, 0.0), (0.10, 0.07), law))
+                                         (-1.0, 0.0, 0.0), (0.10, 0.07), law, friction=(mu_f, 0.005, 0.0001)))
     # Upper body on the pelvis (pelvis frame is OpenSim's y-up): lumped rigidly at its COM, or, where the preset
     # asks for it, pivoting at the lumbosacral joint on a lumbar flexion hinge about the pelvis's lateral axis (z)
     # with the preset's passive lumbar moment (LumbarSpring). Rigid, the torso's whole forward-pitching moment

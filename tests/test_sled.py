@@ -148,3 +148,26 @@ def test_runs_are_deterministic():
     assert a.channels.keys() == b.channels.keys()
     for k in a.channels:
         np.testing.assert_array_equal(a.channels[k], b.channels[k], err_msg=k)
+
+
+def test_every_occupant_contact_uses_the_presets_friction(short_run):
+    """MuJoCo takes a contact's friction from the higher-priority geom (the larger coefficient at equal priority):
+    each seat, floor, toe-pan, seat-back and bolster contact must carry the preset's coefficient, not the occupant
+    geoms' default 1.0."""
+    import mujoco
+
+    sm = sled.build(short_run.config)
+    d = mujoco.MjData(sm.model)
+    mu = float(short_run.config.p("friction"))
+    from kth.skeleton import set_posture
+
+    set_posture(sm.model, d, **short_run.config.posture())
+    seen = set()
+    for _ in range(1100):  # the 50 ms settle and 60 ms of the pulse: seat, floor, toe pan, seat back, bolster
+        sm.apply(d)
+        mujoco.mj_step(sm.model, d)
+        for c in d.contact[:d.ncon]:
+            seen.add(tuple(sorted((sm.model.geom(c.geom1).name, sm.model.geom(c.geom2).name))))
+            assert c.friction[0] == pytest.approx(mu), (sm.model.geom(c.geom1).name, sm.model.geom(c.geom2).name)
+    assert any("seat_pan" in p for p in seen) and any("toe_pan" in p or "floor" in p for p in seen)
+    assert any(any(g.startswith("bolster") for g in p) for p in seen)
