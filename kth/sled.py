@@ -170,6 +170,9 @@ class LumbarSpring:
         data.qfrc_applied[self.dadr] = self.moment(float(data.qpos[self.qadr]))
 
 
+#: Contact bit of leg-on-leg contact (right-leg contype, left-leg conaffinity).
+LEG_CONTACT_BIT = 2
+
 #: Belts of the sled, each a tension-only tendon anchor_r -> body_r -> body_l -> anchor_l.
 BELTS: tuple[str, ...] = ("lap_belt", "torso_belt")
 
@@ -289,6 +292,13 @@ def build(config: SledConfig) -> SledModel:
             spec.body(piece).add_geom(name=f"{piece}_flesh", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
                                       fromto=(0, y0, 0, 0, y1, 0), size=(radius, 0, 0), contype=1,
                                       conaffinity=0, mass=0, group=3, rgba=(0.9, 0.7, 0.6, 0.2))
+    # The legs touch each other: without it, active adductors swing the thighs through one another until a knee
+    # stands in front of the other side's bolster (seen in subset sweeps). Right-leg geoms get contype bit 1 and
+    # left-leg geoms conaffinity bit 1, so right-left pairs collide and same-leg pairs still do not; the sled
+    # (conaffinity bit 0) is unaffected. Flesh on flesh at MuJoCo's default friction 1.0 [A].
+    for piece in ("femur_{}_shaft_flesh", "femur_{}_distal_flesh", "tibia_{}_shaft_capsule"):
+        spec.geom(piece.format("r")).contype |= LEG_CONTACT_BIT
+        spec.geom(piece.format("l")).conaffinity |= LEG_CONTACT_BIT
     # Knee bolsters: one rigid face per knee on a crushable-foam block, the gap ahead of the patella.
     # At ~90 deg of flexion the patella sits on the femoral condyles, so a bolster load on it goes straight into the
     # femur (thesis 7.1: "transmitted through the patella to the femur"). The skeleton's patella rides a hinge

@@ -171,3 +171,28 @@ def test_every_occupant_contact_uses_the_presets_friction(short_run):
             assert c.friction[0] == pytest.approx(mu), (sm.model.geom(c.geom1).name, sm.model.geom(c.geom2).name)
     assert any("seat_pan" in p for p in seen) and any("toe_pan" in p or "floor" in p for p in seen)
     assert any(any(g.startswith("bolster") for g in p) for p in seen)
+
+
+def test_active_adductors_do_not_swing_the_legs_through_each_other():
+    """The adductors at full activation pull the thighs together; the legs' flesh must stop them (they touch, they
+    do not pass through one another), so that each knee still stands in front of its own bolster face."""
+    import mujoco
+
+    act = ["addmag", "addlong", "addbrev", "pect", "grac"]
+    sm = sled.build(sled.SledConfig(model=RIGID, activation=act, settle=0.3, duration=0.002))
+    m = sm.model
+    run_data = mujoco.MjData(m)
+    from kth.skeleton import set_posture
+
+    set_posture(m, run_data, **sm.config.posture())
+    for _ in range(3000):  # the 0.3 s settle
+        sm.apply(run_data)
+        mujoco.mj_step(m, run_data)
+    mujoco.mj_forward(m, run_data)
+    r = m.geom_size[m.geom("femur_l_distal_flesh").id][0]
+    a, b = (run_data.geom_xpos[m.geom(f"femur_{s}_distal_flesh").id] for s in ("l", "r"))
+    assert np.linalg.norm(a - b) > 2 * r - 0.01  # capsule centres: at most ~1 cm of soft-contact overlap
+    for s in ("l", "r"):
+        knee = run_data.geom_xpos[m.geom(f"knee_{s}_contact").id]
+        face = run_data.geom_xpos[m.geom(f"bolster_{s}_face").id]
+        assert abs(knee[1] - face[1]) < m.geom_size[m.geom(f"bolster_{s}_face").id][1], s
