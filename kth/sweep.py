@@ -13,6 +13,7 @@ import math
 import os
 import socket
 import sys
+import threading
 import time
 import tomllib
 import traceback
@@ -822,14 +823,25 @@ def _iter_ray(cases: Iterable[Case], workers: int | None, address: str | None) -
 ROLLOUT_BATCH = 16
 
 
-def run_cases_rollout(case_dicts: Sequence[Mapping], nthread: int = 1) -> list[dict]:
-    """Run cases of one model configuration together on the native batched path (kth.native: C callbacks, one
-    ``mujoco.rollout`` call, ``nthread`` threads); results as ``run_case`` returns them.
+@dataclass
+class _RolloutBatch:
+    """One ``mujoco.rollout`` call's cases and raw output (the simulate stage of the rollout backend)."""
 
-    ``momentum_rel_error`` is NaN (the native path does not record the restraint impulse). A diverged case is
-    ``failed``; if the batch itself cannot run (no C compiler...), every case is ``error``.
-    """
-    from kth import native, sled_outputs
+    cases: list
+    rows: list[dict]
+    t0: float
+    ns: object = None
+    asets: list | None = None
+    sens: np.ndarray | None = None
+    wall: float = 0.0
+    build_s: float = 0.0
+    cached: bool = False
+    error: tuple[str, str] | None = None  # (message, traceback) if the batch itself could not run
+
+
+def _simulate_rollout(case_dicts: Sequence[Mapping], nthread: int) -> _RolloutBatch:
+    """The simulate stage: build (or reuse) the native model and run every case in one rollout call."""
+    from kth import native
 
     cases = [Case.from_dict(d) for d in case_dicts]
     if len({c.model_key() for c in cases}) > 1:
@@ -841,36 +853,47 @@ def run_cases_rollout(case_dicts: Sequence[Mapping], nthread: int = 1) -> list[d
         row = c.row()
         row.update(worker=worker, error=None)
         rows.append(row)
-    results: list[dict] = []
+    b = _RolloutBatch(cases, rows, t0)
     try:
         key = ("native",) + cases[0].model_key()
-        cached = key in _MODEL_CACHE
-        if cached:
-            _MODEL_CACHE.move_to_end(key)
-            ns = _MODEL_CACHE[key]
-        else:
-            ns = native.build(cases[0].config())
-            _MODEL_CACHE[key] = ns
-            while len(_MODEL_CACHE) > MODEL_CACHE_SIZE:
-                _MODEL_CACHE.popitem(last=False)
-        build_s = 0.0 if cached else time.perf_counter() - t0
-        asets = [c.activation_set() for c in cases]
-        sens, wall = native.rollout(ns, asets, nthread=nthread)
+        with _ROLLOUT_CACHE_LOCK:
+            b.cached = key in _MODEL_CACHE
+            if b.cached:
+                _MODEL_CACHE.move_to_end(key)
+                b.ns = _MODEL_CACHE[key]
+            else:
+                b.ns = native.build(cases[0].config())
+                _MODEL_CACHE[key] = b.ns
+                while len(_MODEL_CACHE) > MODEL_CACHE_SIZE:
+                    _MODEL_CACHE.popitem(last=False)
+        b.build_s = 0.0 if b.cached else time.perf_counter() - t0
+        b.asets = [c.activation_set() for c in cases]
+        b.sens, b.wall = native.rollout(b.ns, b.asets, nthread=nthread)
     except Exception as e:  # noqa: BLE001 - recorded per case, never raised
+        b.error = (f"{type(e).__name__}: {e}", traceback.format_exc())
+    return b
+
+
+def _process_rollout(b: _RolloutBatch) -> list[dict]:
+    """The processing stage: channels, summary and result record of every case of a simulated batch."""
+    from kth import native, sled_outputs
+
+    if b.error is not None:
         out = []
-        for c, row in zip(cases, rows):
-            row.update(status="error", error=f"{type(e).__name__}: {e}", wall_s=time.perf_counter() - t0)
+        for c, row in zip(b.cases, b.rows):
+            row.update(status="error", error=b.error[0], wall_s=time.perf_counter() - b.t0)
             out.append({"row": row, "channels": None,
                         "dump": {"case_id": c.id, "status": "error", "error": row["error"],
-                                 "traceback": traceback.format_exc(), "case": c.to_dict(), "state": {}}})
+                                 "traceback": b.error[1], "case": c.to_dict(), "state": {}}})
         return out
-    share = wall / len(cases)
-    for k, (c, row) in enumerate(zip(cases, rows)):
+    share = b.wall / len(b.cases)
+    results: list[dict] = []
+    for k, (c, row) in enumerate(zip(b.cases, b.rows)):
         t1 = time.perf_counter()
-        row["model_cached"] = cached
-        row["build_s"] = build_s if k == 0 else 0.0
+        row["model_cached"] = b.cached
+        row["build_s"] = b.build_s if k == 0 else 0.0
         try:
-            run = native.to_run(ns, asets[k], sens[k], share)
+            run = native.to_run(b.ns, b.asets[k], b.sens[k], share)
             ch = sled_outputs.filtered_channels(run)
             summary = sled_outputs.summarize(run, ch)
             row.update(_summary_row(summary))
@@ -885,17 +908,48 @@ def run_cases_rollout(case_dicts: Sequence[Mapping], nthread: int = 1) -> list[d
     return results
 
 
-def _iter_rollout(cases: Iterable[Case], nthread: int, batch: int = ROLLOUT_BATCH) -> Iterator[dict]:
-    """Results of the cases from the native batched path: consecutive cases of one model configuration (as
-    ``Sweep.cases`` yields them) in batches of ``batch``, each one ``mujoco.rollout`` call on ``nthread`` threads."""
+def run_cases_rollout(case_dicts: Sequence[Mapping], nthread: int = 1) -> list[dict]:
+    """Run cases of one model configuration together on the native batched path (kth.native: C callbacks, one
+    ``mujoco.rollout`` call, ``nthread`` threads); results as ``run_case`` returns them.
+
+    ``momentum_rel_error`` is NaN (the native path does not record the restraint impulse). A diverged case is
+    ``failed``; if the batch itself cannot run (no C compiler...), every case is ``error``.
+    """
+    return _process_rollout(_simulate_rollout(case_dicts, nthread))
+
+
+#: Guards the model cache between the rollout pipeline's simulate thread and the caller.
+_ROLLOUT_CACHE_LOCK = threading.Lock()
+
+
+def _rollout_batches(cases: Iterable[Case], batch: int) -> Iterator[list[dict]]:
+    """Consecutive cases of one model configuration (as ``Sweep.cases`` yields them), ``batch`` at most."""
     group: list[Case] = []
     for c in cases:
         if group and (len(group) >= batch or c.model_key() != group[0].model_key()):
-            yield from run_cases_rollout([g.to_dict() for g in group], nthread)
+            yield [g.to_dict() for g in group]
             group = []
         group.append(c)
     if group:
-        yield from run_cases_rollout([g.to_dict() for g in group], nthread)
+        yield [g.to_dict() for g in group]
+
+
+def _iter_rollout(cases: Iterable[Case], nthread: int, batch: int = ROLLOUT_BATCH) -> Iterator[dict]:
+    """Results of the cases from the native batched path, in batches of ``batch`` (one ``mujoco.rollout`` call on
+    ``nthread`` threads each). Pipelined: the next batch simulates on a background thread (``mujoco.rollout``
+    releases the GIL) while this one's channels and summaries are computed, so no core idles during processing;
+    results come out in case order, the same numbers as unpipelined."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    batches = _rollout_batches(cases, batch)
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="kth-rollout") as pool:
+        nxt = next(batches, None)
+        pending = pool.submit(_simulate_rollout, nxt, nthread) if nxt is not None else None
+        while pending is not None:
+            done = pending.result()
+            nxt = next(batches, None)
+            pending = pool.submit(_simulate_rollout, nxt, nthread) if nxt is not None else None
+            yield from _process_rollout(done)
 
 
 def completed_ids(out: str | Path, *, include_failed: bool = True) -> set[str]:

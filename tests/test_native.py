@@ -173,3 +173,22 @@ def test_sweep_rollout_backend_reports_missing_compiler(tmp_path, monkeypatch):
     assert st.failed == 1
     (row,) = sweep.read_results(tmp_path / "o", ["status", "error"]).to_pylist()
     assert row["status"] == "error" and "C compiler" in row["error"]
+
+
+def test_pipelined_rollout_equals_one_batch_at_a_time():
+    """The rollout backend simulates the next batch while it processes this one: same cases, same order, the same
+    numbers as running each batch to the end before the next."""
+    from kth import sweep
+
+    text = ('[sweep]\nname = "pipe"\nsettle = 0.02\nduration = 0.03\n[grid]\nshells = ["none"]\n'
+            '[activation]\nsets = ["passive", "set1", ["recfem"], ["bflh"], ["addmag"]]\n')
+    cases = list(sweep.parse_sweep(text).cases())
+    piped = list(sweep._iter_rollout(cases, nthread=2, batch=2))  # 3 batches: 2 + 2 + 1
+    plain = [r for i in range(0, len(cases), 2)
+             for r in sweep.run_cases_rollout([c.to_dict() for c in cases[i:i + 2]], nthread=2)]
+    assert [r["row"]["case_id"] for r in piped] == [c.id for c in cases] == [r["row"]["case_id"] for r in plain]
+    for a, b in zip(piped, plain):
+        assert a["row"]["status"] == b["row"]["status"] == "ok"
+        for k in ("preload_N", "peak_mid_N", "peak_l_neck_N"):
+            assert a["row"][k] == b["row"][k], k
+        assert a["channels"] == b["channels"]
