@@ -1,7 +1,8 @@
 """Native sled path (kth.native: C callbacks + mujoco.rollout) vs the default path (kth.sled.run): cases/s.
 
-Run: ``.venv/bin/python benchmarks/bench_native.py [--cases 8] [--settle S --duration S] [--shells none flex]``
-(preset times by default: full-length cases, 0.3 s settle + 0.15 s crash = 4501 steps). For each model it prints
+Run: ``.venv/bin/python benchmarks/bench_native.py [--cases 8] [--settle S --duration S] [--shells none half flex]``
+(preset times by default: full-length cases, 0.3 s settle + 0.15 s crash = 4501 steps; ``half`` is the rigid model's
+symmetric half, kth.symmetry, and the last line gives its speed-up over the full rigid model). For each model it prints
 us/step and cases/s of the default path (one process, kth.sled.run on a shared compiled model, as a sweep worker
 does), of rollout on 1 and 2 threads, and the projected wall time of the full 8192-subset sweep on this machine
 (default path: 2 worker processes, i.e. twice its one-process rate; rollout: its 2-thread rate). Model builds are
@@ -34,12 +35,14 @@ def main() -> None:
     ap.add_argument("--ref-cases", type=int, default=2, help="cases run on the default path (slow)")
     ap.add_argument("--settle", type=float)
     ap.add_argument("--duration", type=float)
-    ap.add_argument("--shells", nargs="+", default=["none", "flex"])
+    ap.add_argument("--shells", nargs="+", default=["none", "half", "flex"], choices=["none", "half", "flex", "lumped"])
     ap.add_argument("--json", help="also write the numbers here")
     a = ap.parse_args()
     res = {"mujoco": mujoco.__version__, "models": []}
     for shells in a.shells:
-        cfg = sled.SledConfig(model=ModelOptions(shells=shells), settle=a.settle, duration=a.duration)
+        half = shells == "half"
+        cfg = sled.SledConfig(model=ModelOptions(shells="none" if half else shells), settle=a.settle,
+                              duration=a.duration, symmetric=half)
         valid = tuple(sled._model_muscles(cfg.model))
         asets = []
         for s in SETS:
@@ -94,6 +97,11 @@ def main() -> None:
                   f"femur force difference (RMS / peak): {100 * r['femur_rms_rel_diff']:.2g} %", flush=True)
         else:
             print(f"  rollout failed: {r['error']}", flush=True)
+    by = {r["shells"]: r for r in res["models"] if r.get("ok")}
+    if "none" in by and "half" in by:
+        for nthread in (1, 2):
+            k = f"rollout{nthread}_s_per_case"
+            print(f"half model vs full rigid model, rollout on {nthread} thread(s): {by['none'][k] / by['half'][k]:.2f}x")
     if a.json:
         with open(a.json, "w") as f:
             json.dump(res, f, indent=2)

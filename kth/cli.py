@@ -165,7 +165,7 @@ def _sled_config(args: argparse.Namespace, activation: str):
     model = ModelOptions(parameter_set=args.set, law=args.law, shells=args.shells, timestep=args.timestep,
                          lump_vasti=args.lump_vasti)
     return SledConfig(preset=args.preset, activation=activation, pulse=pulse, gap=args.gap, model=model,
-                      duration=args.duration)
+                      duration=args.duration, symmetric=getattr(args, "symmetric", False))
 
 
 def _progress(label: str):
@@ -179,8 +179,10 @@ def _cmd_sled(args: argparse.Namespace) -> int:
     from kth import sled, sled_outputs
 
     config = _sled_config(args, args.activation)  # validates everything before anything runs or is written
-    sm = sled.build(config)
     keep_frames = bool(args.rerun or args.save_frames)
+    if config.symmetric and keep_frames:
+        raise KthError("--symmetric: the half model has no left leg to play back; run without --rerun/--save-frames")
+    sm = sled.build(config)
     run = sled.run(sm, progress=_progress(config.activation_set().name),
                    record_frames=args.rerun_every if keep_frames else 0)
     print()
@@ -341,6 +343,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rerun-every", type=int, default=5, help="record a playback frame every N steps")
     p.add_argument("--save-frames", action="store_true",
                    help="save the playback state to OUT/frames.npz (for kth playback; implied by --rerun)")
+    p.add_argument("--symmetric", action="store_true",
+                   help="simulate the right half of the symmetric test (kth.symmetry: ~1.8x faster; rigid shells, "
+                        "the same activation on both legs)")
     _add_sled_options(p)
     p.set_defaults(func=_cmd_sled)
 

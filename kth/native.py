@@ -52,7 +52,7 @@ from typing import Iterator, Sequence
 import mujoco
 import numpy as np
 
-from kth import foam, hill
+from kth import foam, hill, symmetry
 from kth.activation import TAU_ACTIVATION, TAU_DEACTIVATION
 from kth.activation_sets import ActivationSet
 from kth.anatomy import SIDES
@@ -517,7 +517,7 @@ def initial_state(ns: NativeSled) -> np.ndarray:
 
     m = ns.model
     d = mujoco.MjData(m)
-    set_posture(m, d, **ns.config.posture())
+    set_posture(m, d, **ns.config.posture(), sides=ns.config.sides)
     if ns.lag:
         # The lagged Hill law's first step reads the starting state's tendon length and velocity, as
         # MuscleDriver does after set_posture's mj_forward.
@@ -598,14 +598,18 @@ def to_run(ns: NativeSled, aset: ActivationSet, sens: np.ndarray, wall_s: float 
     def col(name: str, k: int = 0) -> np.ndarray:
         return rows[:, ns.sensor[name][0] + k]
 
+    def src(s: str) -> str:  # the side a channel is read from (the right one for both in a half model)
+        return symmetry.source_side(s, cfg.symmetric)
+
     t = (np.arange(first, n_total + 1) - n_settle) * dt
     ch: dict[str, np.ndarray] = {}
     for s in SIDES:
         for c in ("neck", "mid"):
-            ch[f"femur_{s}_{c}_axial_N"] = col(f"femur_{s}_{c}_force", 2).copy()
-            ch[f"femur_{s}_{c}_moment_Nm"] = np.hypot(col(f"femur_{s}_{c}_torque", 0), col(f"femur_{s}_{c}_torque", 1))
+            f, q = f"femur_{src(s)}_{c}_force", f"femur_{src(s)}_{c}_torque"
+            ch[f"femur_{s}_{c}_axial_N"] = col(f, 2).copy()
+            ch[f"femur_{s}_{c}_moment_Nm"] = np.hypot(col(q, 0), col(q, 1))
     for s in SIDES:
-        ch[f"hip_{s}_N"] = np.sqrt(sum(col(f"hip_{s}_force", k) ** 2 for k in range(3)))
+        ch[f"hip_{s}_N"] = np.sqrt(sum(col(f"hip_{src(s)}_force", k) ** 2 for k in range(3)))
     # Channel order as kth.sled.run writes them.
     axial = {k: v for k, v in ch.items()}
     ch = {}
@@ -618,10 +622,12 @@ def to_run(ns: NativeSled, aset: ActivationSet, sens: np.ndarray, wall_s: float 
     for b in sm.bolsters.bolsters:
         ch[f"{b.name}_N"] = -col(f"{b.name}_foam_force")
         ch[f"{b.name}_crush_m"] = col(f"{b.name}_crush_pos").copy()
+    if cfg.symmetric:  # the left bolster's channels are the right one's
+        ch["bolster_l_N"], ch["bolster_l_crush_m"] = ch["bolster_r_N"], ch["bolster_r_crush_m"]
     tension = -np.stack([col(f"{e.name}_frc") for e in sm.layout.elements], axis=1)
     for mu_ in sm.layout.muscles():
         for s in SIDES:
-            member = np.array([(e.muscle, e.side) == (mu_, s) for e in sm.layout.elements], dtype=float)
+            member = np.array([(e.muscle, e.side) == (mu_, src(s)) for e in sm.layout.elements], dtype=float)
             ch[f"{mu_}_{s}_N"] = tension @ member
     tp = t + cfg.settle_s
     pulse = sm.frame.pulse
@@ -639,6 +645,8 @@ def to_run(ns: NativeSled, aset: ActivationSet, sens: np.ndarray, wall_s: float 
         a = ns.sensor[f"kth_root_{m0.body(b).name}_linvel"][0]
         p += m0.body_subtreemass[b] * rows[:, a:a + 3]
     occ_mass = float(m0.body_mass[sm.occupant_bodies].sum())
+    if cfg.symmetric:  # the half model's momentum, doubled: the whole occupant's
+        p, occ_mass = 2.0 * p, 2.0 * occ_mass
     p[:, 0] += occ_mass * sled_v
     grav = occ_mass * np.array([0.0, 0.0, -9.81]) * (t - t[0])[:, None]
     imp = np.full((len(t), 3), np.nan)

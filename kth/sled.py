@@ -21,7 +21,8 @@ from typing import Callable
 import mujoco
 import numpy as np
 
-from kth import foam, pulse as pulses
+from kth import foam, symmetry
+from kth import pulse as pulses
 from kth.activation import Preactivated
 from kth.activation_sets import ActivationSet, activation_set
 from kth.actuation import MuscleDriver
@@ -68,6 +69,8 @@ class SledConfig:
         model: KTH model options (parameter set, law, shells, timestep...).
         duration: Time simulated after the pulse starts [s] (None: the preset's).
         settle: Settle time before the pulse [s] (None: the preset's).
+        symmetric: Simulate the right half of the (left-right symmetric) test, kth.symmetry: about half the cost;
+            the left channels are the right ones. Needs the same activation on both legs and ``shells = none``.
     """
 
     preset: str = "nb0221"
@@ -77,6 +80,7 @@ class SledConfig:
     model: ModelOptions = field(default_factory=ModelOptions)
     duration: float | None = None
     settle: float | None = None
+    symmetric: bool = False
 
     def __post_init__(self) -> None:
         if self.preset not in presets():
@@ -90,7 +94,22 @@ class SledConfig:
                               f"{', '.join(f'{t:g}' for t in SUPPORTED_TIMESTEPS)}")
         if not self.model.free_pelvis:
             raise ConfigError("the sled needs a free pelvis (model.free_pelvis=True)")
-        self.activation_set()  # validate muscle names and levels now
+        aset = self.activation_set()  # validate muscle names and levels now
+        if self.symmetric:
+            if self.model.shells != "none":
+                raise ConfigError(f"symmetric: the half model needs shells = none, got shells = "
+                                  f"{self.model.shells!r}")
+            if "lumbar_joint_m" in presets()[self.preset]:
+                raise ConfigError(f"symmetric: preset {self.preset!r} has a lumbar hinge, not supported")
+            odd = sorted(m for m in _model_muscles(self.model) if aset.level(m, "r") != aset.level(m, "l"))
+            if odd:
+                raise ConfigError(f"symmetric: activation {aset.name!r} differs between the legs for "
+                                  f"{', '.join(odd)}")
+
+    @property
+    def sides(self) -> tuple[str, ...]:
+        """The legs the model holds: the right one only in a symmetric half model."""
+        return ("r",) if self.symmetric else SIDES
 
     def p(self, key: str):
         """A preset value."""
@@ -135,7 +154,8 @@ class SledConfig:
             "gap_m": self.gap_m, "duration_s": self.duration_s, "settle_s": self.settle_s,
             "parameter_set": self.model.parameter_set, "law": self.model.law, "shells": self.model.shells,
             "shell_segments": self.model.shell_segments, "lump_vasti": self.model.lump_vasti,
-            "dynamics": self.model.dynamics, "timestep_s": self.model.timestep, "mujoco": mujoco.__version__,
+            "dynamics": self.model.dynamics, "timestep_s": self.model.timestep, "symmetric": self.symmetric,
+            "mujoco": mujoco.__version__,
         }
 
 
@@ -387,6 +407,8 @@ def build(config: SledConfig) -> SledModel:
         spec.body(f"femur_{s}").add_site(name=f"hip_{s}_centre", pos=(0, 0, 0), group=4)
         spec.add_sensor(name=f"hip_{s}_force", type=mujoco.mjtSensor.mjSENS_FORCE,
                         objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"hip_{s}_centre")
+    if config.symmetric:
+        layout, bolsters = symmetry.halve(spec, layout, bolsters, BELTS, _belt_sites, LEG_CONTACT_BIT)
     model = spec.compile()
 
     driver = muscle_driver(model, layout, config.activation_set(), o)
@@ -473,7 +495,7 @@ def run(sm: SledModel, *, record_frames: int = 0, progress: Callable[[float], No
     cfg = sm.config
     m = sm.model
     data = mujoco.MjData(m)
-    set_posture(m, data, **cfg.posture())
+    set_posture(m, data, **cfg.posture(), sides=cfg.sides)
     dt = m.opt.timestep
     n_settle = int(round(cfg.settle_s / dt))
     n_total = n_settle + int(round(cfg.duration_s / dt))
@@ -484,14 +506,18 @@ def run(sm: SledModel, *, record_frames: int = 0, progress: Callable[[float], No
     def adr(name: str) -> int:
         return int(m.sensor(name).adr[0])
 
+    def src(s: str) -> str:  # the side a channel is read from (the right one for both in a half model)
+        return symmetry.source_side(s, cfg.symmetric)
+
     sections = [(s, c) for s in SIDES for c in ("neck", "mid")]
-    axial_idx = np.array([adr(f"femur_{s}_{c}_force") + 2 for s, c in sections])
-    torque_idx = np.array([adr(f"femur_{s}_{c}_torque") for s, c in sections])
-    hip_idx = np.array([adr(f"hip_{s}_force") for s in SIDES])
+    axial_idx = np.array([adr(f"femur_{src(s)}_{c}_force") + 2 for s, c in sections])
+    torque_idx = np.array([adr(f"femur_{src(s)}_{c}_torque") for s, c in sections])
+    hip_idx = np.array([adr(f"hip_{src(s)}_force") for s in SIDES])
     b_dof = np.array([m.jnt_dofadr[m.joint(b.joint).id] for b in sm.bolsters.bolsters])
     b_qpos = np.array([m.jnt_qposadr[m.joint(b.joint).id] for b in sm.bolsters.bolsters])
     groups = [(mu_, s) for mu_ in sm.layout.muscles() for s in SIDES]
-    member = np.array([[1.0 if (e.muscle, e.side) == g else 0.0 for e in sm.layout.elements] for g in groups])
+    member = np.array([[1.0 if (e.muscle, e.side) == (g[0], src(g[1])) else 0.0 for e in sm.layout.elements]
+                       for g in groups])
     axial = np.zeros((nrec, len(sections)))
     moment = np.zeros((nrec, len(sections)))
     hip = np.zeros((nrec, len(SIDES)))
@@ -570,6 +596,8 @@ def run(sm: SledModel, *, record_frames: int = 0, progress: Callable[[float], No
     for k, b in enumerate(sm.bolsters.bolsters):
         ch[f"{b.name}_N"] = bol_f[:, k]
         ch[f"{b.name}_crush_m"] = bol_c[:, k]
+    if cfg.symmetric:  # the left bolster's channels are the right one's
+        ch["bolster_l_N"], ch["bolster_l_crush_m"] = ch["bolster_r_N"], ch["bolster_r_crush_m"]
     for k, (mu_, s) in enumerate(groups):
         ch[f"{mu_}_{s}_N"] = mus[:, k]
     ch["sled_accel_mps2"] = -np.asarray(sm.frame.pulse.accel(tp), dtype=float)  # ground-frame, along travel
@@ -577,6 +605,8 @@ def run(sm: SledModel, *, record_frames: int = 0, progress: Callable[[float], No
     ch["sled_x_m"] = sled_x
     ch["pelvis_x_m"] = pel_x + sled_x
     ch["pelvis_v_mps"] = pel_v + sled_v
+    if cfg.symmetric:  # the half model's momentum and impulses, doubled: the whole occupant's
+        p_occ, imp, occ_mass = 2.0 * p_occ, 2.0 * imp, 2.0 * occ_mass
     p_occ[:, 0] += occ_mass * sled_v
     grav_imp[:] = occ_mass * np.array([0.0, 0.0, -9.81]) * (t_rec - t_rec[0])[:, None]
     check_health(data, f"sled {cfg.preset} {cfg.activation_set().name}")

@@ -35,7 +35,8 @@ GRID_AXES: dict[str, str] = {
     "delta_v": "delta_v_mps", "pulse_duration": "pulse_duration_s", "gap": "gap_m",
     "parameter_set": "parameter_set", "law": "law", "shells": "shells",
 }
-_SWEEP_KEYS = {"name", "preset", "duration", "settle", "timestep", "shell_segments", "lump_vasti", "dynamics"}
+_SWEEP_KEYS = {"name", "preset", "duration", "settle", "timestep", "shell_segments", "lump_vasti", "dynamics",
+               "symmetric"}
 _ACTIVATION_KEYS = {"sets", "subsets", "levels", "sides"}
 #: Per-case files under the output folder.
 RESULTS_DIR, CHANNELS_DIR, FAILED_DIR = "results", "channels", "failed"
@@ -78,6 +79,7 @@ class Case:
     pulse_duration_s: float
     pulse_rise_s: float | None = None
     pulse_fall_s: float | None = None
+    symmetric: bool = False  # the right half of the symmetric test (kth.symmetry)
 
     def _fields(self) -> dict:
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
@@ -87,6 +89,8 @@ class Case:
         d = self._fields()
         del d["label"], d["kind"], d["level"]
         d["levels"] = [list(x) for x in self.levels]
+        if not d["symmetric"]:
+            del d["symmetric"]  # full-model cases keep the ids they had before the half model existed
         return d
 
     @functools.cached_property
@@ -128,7 +132,7 @@ class Case:
                           shell_segments=self.shell_segments, lump_vasti=self.lump_vasti, dynamics=self.dynamics,
                           timestep=self.timestep)
         return SledConfig(preset=self.preset, activation=self.activation_set(), pulse=self.pulse(), gap=self.gap_m,
-                          model=mo, duration=self.duration_s, settle=self.settle_s)
+                          model=mo, duration=self.duration_s, settle=self.settle_s, symmetric=self.symmetric)
 
     def row(self) -> dict:
         """The case's columns of the results table (every swept parameter and the per-muscle levels)."""
@@ -173,7 +177,8 @@ class Sweep:
 
     Attributes:
         name: Sweep name.
-        base: Fixed case fields (preset, duration, settle, timestep, shell_segments, lump_vasti, dynamics).
+        base: Fixed case fields (preset, duration, settle, timestep, shell_segments, lump_vasti, dynamics,
+            symmetric).
         sets: Activation-set entries (named sets, lists, then subsets).
         levels: Activation levels in [0, 1].
         sides: Sides that list and subset muscles apply to.
@@ -275,6 +280,8 @@ def parse_sweep(text: str, *, name: str = "sweep") -> Sweep:
         shell_segments = 2
         lump_vasti = false
         dynamics = false
+        symmetric = false             # true: the right half of the symmetric test (kth.symmetry, ~1.8x faster;
+                                      # shells "none", the same activation on both legs)
 
         [activation]
         sets = ["passive", "set1", ["recfem", "bflh"], "recfem_r:0.5,vaslat"]
@@ -321,7 +328,7 @@ def parse_sweep(text: str, *, name: str = "sweep") -> Sweep:
     if isinstance(segs, bool) or not isinstance(segs, int) or not 1 <= segs <= 12:
         raise ConfigError(f"sweep.shell_segments must be an integer in [1, 12], got {segs!r}")
     flags = {}
-    for k in ("lump_vasti", "dynamics"):
+    for k in ("lump_vasti", "dynamics", "symmetric"):
         v = sw.get(k, False)
         if not isinstance(v, bool):
             raise ConfigError(f"sweep.{k} must be true or false, got {v!r}")
@@ -417,6 +424,19 @@ def parse_sweep(text: str, *, name: str = "sweep") -> Sweep:
                                          f"activation.subsets ({'+'.join(combo) or 'none'})"))
     if not entries:
         raise ConfigError("[activation] names no set: give activation.sets and/or activation.subsets")
+    if flags["symmetric"]:
+        # The half model simulates symmetric tests only: rigid, the same activation on both legs.
+        if axes["shells"] != ("none",):
+            raise ConfigError(f"sweep.symmetric needs grid.shells = [\"none\"], got {list(axes['shells'])!r}")
+        if sides_t != SIDES:
+            raise ConfigError(f"sweep.symmetric needs activation.sides = both legs, got {list(sides_t)!r}")
+        for ps, valid in valid_all.items():
+            for e in entries:
+                if e.kind != "subset":
+                    a = _resolve(e, levels_t[0], sides_t, valid)
+                    if any(a.level(m, "r") != a.level(m, "l") for m in valid):
+                        raise ConfigError(f"{e.field}: sweep.symmetric needs the same activation on both legs, "
+                                          f"got {e.spec!r}")
     # Validate every listed set against every parameter set's muscles now, before anything runs.
     for ps, valid in valid_all.items():
         for e in entries:
@@ -572,7 +592,7 @@ def results_schema():
     cols += [("preset", s), ("parameter_set", s), ("law", s), ("shells", s), ("shell_segments", i64),
              ("lump_vasti", b), ("dynamics", b), ("timestep", f64), ("duration_s", f64), ("settle_s", f64),
              ("gap_m", f64), ("pulse_shape", s), ("delta_v_mps", f64), ("pulse_duration_s", f64),
-             ("pulse_rise_s", f64), ("pulse_fall_s", f64)]
+             ("pulse_rise_s", f64), ("pulse_fall_s", f64), ("symmetric", b)]
     for sd in SIDES:
         cols += [(f"preload_{sd}_N", f64), (f"preload_neck_{sd}_N", f64)]
         for c in ("neck", "mid"):
