@@ -254,3 +254,10 @@ def test_cli_sweep_report(three, capsys):
     assert main(["sweep-report", str(three)]) == 0
     assert "3 cases (3 ok, 0 failed)" in capsys.readouterr().out
     assert (three / "report" / "report.md").exists()
+
+
+@pytest.mark.parametrize("path", sorted((Path(__file__).parents[1] / "examples" / "sweeps").glob("*.toml")),
+                         ids=lambda p: p.name)
+def test_example_sweep_files_are_valid(path):
+    """Every shipped example sweep parses, validates and names at least one case."""
+    assert sweep.load_sweep(path).count() >= 1
