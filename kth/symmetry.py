@@ -11,7 +11,7 @@ agree to the last digit. Its right half then moves exactly as the whole does, if
 - the left leg's contact with the right leg becomes a frictionless plane at y = 0: mirror images touch at the plane
   with no relative tangential motion, and by symmetry no tangential force.
 
-The left channels are the right ones. It costs about half the full model (nv 11 instead of 20, 18 tendons instead
+The left channels are the right ones. It costs about half the full model (nv 10 instead of 20, 18 tendons instead
 of 34). Rigid models only (``shells = none``): the flex shells are not built mirror-exact.
 """
 
