@@ -85,16 +85,19 @@ _C_SOURCE = r"""
 static const double FV_A = @FV_A@, FV_B = @FV_B@, FV_C = @FV_C@;
 static const double FL_A = @FL_A@, FL_B = @FL_B@, FL_C = @FL_C@;
 
-double kth_hill_gain(double len, double vel, double fmax, double lo, double lt, double vmax) {
-  double x = (len - lt) / lo;
-  double v = -vel / vmax;
+/* F(V) F(L) of the thesis law at normalised length x and shortening velocity v, clamped as kth.hill does. */
+static double thesis_fvl(double x, double v) {
   double vertex = -FV_B / (2 * FV_A);
   double vc = v > 0.0 ? v : 0.0;
   vc = vc < vertex ? vc : vertex;
   double fv = (FV_A * vc + FV_B) * vc + FV_C;
   double fl = (FL_A * x + FL_B) * x + FL_C;
   fl = fl > 0.0 ? fl : 0.0;
-  return -(fv * fl) * fmax;
+  return fv * fl;
+}
+
+double kth_hill_gain(double len, double vel, double fmax, double lo, double lt, double vmax) {
+  return -thesis_fvl((len - lt) / lo, -vel / vmax) * fmax;
 }
 
 /* kth.foam.FoamLaw._loading_stress_1 / _stress_1 / force, same operations in the same order.
@@ -143,15 +146,7 @@ static mjtNum hill_lagged(const mjModel* m, const mjData* d, int id, const mjtNu
   int adr = m->actuator_actadr[id];
   const mjtNum* q = m->actuator_dynprm + mjNDYN * id;
   double a = q[1] > 0 ? d->act[adr + 2] : d->ctrl[id];
-  double x = (d->act[adr] - p[3]) / p[2];
-  double v = -d->act[adr + 1] / p[4];
-  double vertex = -FV_B / (2 * FV_A);
-  double vc = v > 0.0 ? v : 0.0;
-  vc = vc < vertex ? vc : vertex;
-  double fv = (FV_A * vc + FV_B) * vc + FV_C;
-  double fl = (FL_A * x + FL_B) * x + FL_C;
-  fl = fl > 0.0 ? fl : 0.0;
-  return -((a * (fv * fl)) * p[1]);
+  return -((a * thesis_fvl((d->act[adr] - p[3]) / p[2], -d->act[adr + 1] / p[4])) * p[1]);
 }
 
 mjtNum kth_act_bias(const mjModel* m, const mjData* d, int id) {

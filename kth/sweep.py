@@ -430,18 +430,14 @@ def parse_sweep(text: str, *, name: str = "sweep") -> Sweep:
             raise ConfigError(f"sweep.symmetric needs grid.shells = [\"none\"], got {list(axes['shells'])!r}")
         if sides_t != SIDES:
             raise ConfigError(f"sweep.symmetric needs activation.sides = both legs, got {list(sides_t)!r}")
-        for ps, valid in valid_all.items():
-            for e in entries:
-                if e.kind != "subset":
-                    a = _resolve(e, levels_t[0], sides_t, valid)
-                    if any(a.level(m, "r") != a.level(m, "l") for m in valid):
-                        raise ConfigError(f"{e.field}: sweep.symmetric needs the same activation on both legs, "
-                                          f"got {e.spec!r}")
     # Validate every listed set against every parameter set's muscles now, before anything runs.
     for ps, valid in valid_all.items():
         for e in entries:
             if e.kind != "subset":
-                _resolve(e, levels_t[0], sides_t, valid)
+                a = _resolve(e, levels_t[0], sides_t, valid)
+                if flags["symmetric"] and any(a.level(m, "r") != a.level(m, "l") for m in valid):
+                    raise ConfigError(f"{e.field}: sweep.symmetric needs the same activation on both legs, "
+                                      f"got {e.spec!r}")
         for m in subsets or []:
             if m not in valid:
                 raise ConfigError(f"activation.subsets: unknown muscle {m!r} for parameter set {ps!r}; "
@@ -457,6 +453,8 @@ def parse_sweep(text: str, *, name: str = "sweep") -> Sweep:
 _MODEL_CACHE: OrderedDict = OrderedDict()
 #: Distinct model configurations a worker keeps compiled.
 MODEL_CACHE_SIZE = 4
+#: Guards the model cache between the rollout pipeline's simulate thread and the caller.
+_ROLLOUT_CACHE_LOCK = threading.Lock()
 
 
 def _sled_model(case: Case):
@@ -777,28 +775,41 @@ def _worker_init(parent: int) -> None:
     threading.Thread(target=watch, name="kth-sweep-parent-watch", daemon=True).start()
 
 
+def _in_flight(cases: Iterable[Case], limit: int, submit: Callable[[dict], Any],
+               wait: Callable[[list], tuple[list, list]]) -> Iterator[dict]:
+    """Results of the cases with at most ``limit`` submitted at a time, as they finish.
+
+    ``submit(case_dict)`` starts a case and returns its handle; ``wait(pending)`` blocks until some finish and
+    returns (their results, the handles still pending).
+    """
+    pending: list = []
+    it = iter(cases)
+    exhausted = False
+    while True:
+        while not exhausted and len(pending) < limit:
+            c = next(it, None)
+            if c is None:
+                exhausted = True
+                break
+            pending.append(submit(c.to_dict()))
+        if not pending:
+            return
+        done, pending = wait(pending)
+        yield from done
+
+
 def _iter_local(cases: Iterable[Case], workers: int) -> Iterator[dict]:
     """Results of the cases from a local process pool, as they finish (at most 2 per worker in flight)."""
     import concurrent.futures as cf
     import multiprocessing as mp
 
+    def wait(pending: list) -> tuple[list, list]:
+        done, rest = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+        return [f.result() for f in done], list(rest)
+
     with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
                                 initializer=_worker_init, initargs=(os.getpid(),)) as pool:
-        pending: set = set()
-        it = iter(cases)
-        exhausted = False
-        while True:
-            while not exhausted and len(pending) < 2 * workers:
-                c = next(it, None)
-                if c is None:
-                    exhausted = True
-                    break
-                pending.add(pool.submit(run_case, c.to_dict()))
-            if not pending:
-                return
-            done, pending = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
-            for f in done:
-                yield f.result()
+        yield from _in_flight(cases, 2 * workers, lambda d: pool.submit(run_case, d), wait)
 
 
 def _iter_serial(cases: Iterable[Case]) -> Iterator[dict]:
@@ -819,21 +830,12 @@ def _iter_ray(cases: Iterable[Case], workers: int | None, address: str | None) -
     try:
         task = ray.remote(num_cpus=1)(run_case)
         slots = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
-        pending: list = []
-        it = iter(cases)
-        exhausted = False
-        while True:
-            while not exhausted and len(pending) < 2 * slots:
-                c = next(it, None)
-                if c is None:
-                    exhausted = True
-                    break
-                pending.append(task.remote(c.to_dict()))
-            if not pending:
-                return
-            done, pending = ray.wait(pending, num_returns=1)
-            for ref in done:
-                yield ray.get(ref)
+
+        def wait(pending: list) -> tuple[list, list]:
+            done, rest = ray.wait(pending, num_returns=1)
+            return ray.get(done), rest
+
+        yield from _in_flight(cases, 2 * slots, task.remote, wait)
     finally:
         if started:
             ray.shutdown()
@@ -937,9 +939,6 @@ def run_cases_rollout(case_dicts: Sequence[Mapping], nthread: int = 1) -> list[d
     """
     return _process_rollout(_simulate_rollout(case_dicts, nthread))
 
-
-#: Guards the model cache between the rollout pipeline's simulate thread and the caller.
-_ROLLOUT_CACHE_LOCK = threading.Lock()
 
 
 def _rollout_batches(cases: Iterable[Case], batch: int) -> Iterator[list[dict]]:

@@ -178,6 +178,12 @@ def write_report(results_dir: str | Path, out: str | Path | None = None) -> dict
             "files": files + ["report.md"], "thesis_sets": placed}
 
 
+def _save(fig, path: Path) -> None:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def _plot_marginal(path: Path, marginal: list[dict]) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
     for ax, metric, unit in zip(axes, ("preload_N", "peak_mid_N"), ("pre-load", "peak midshaft force")):
@@ -195,9 +201,7 @@ def _plot_marginal(path: Path, marginal: list[dict]) -> None:
     if marginal:
         axes[0].legend(fontsize=7)
     fig.suptitle("Marginal effect of each muscle")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def _plot_injury(path: Path, scenarios: dict, placed: list[dict]) -> None:
@@ -223,9 +227,7 @@ def _plot_injury(path: Path, scenarios: dict, placed: list[dict]) -> None:
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
     fig.suptitle("Injury measures over the sweep (dotted: the thesis's sets)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def _plot_thesis(path: Path, scenarios: dict, placed: list[dict]) -> None:
@@ -242,6 +244,4 @@ def _plot_thesis(path: Path, scenarios: dict, placed: list[dict]) -> None:
     ax.set_title("Every case of the sweep; stars: the thesis's passive and sets 1-3")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)

@@ -100,7 +100,8 @@ def halve(spec: mujoco.MjSpec, layout, bolsters: list, belts: tuple[str, ...], b
         half.springlength = (0.0, rest / 2.0)
         half.width, half.rgba = width, rgba
     # The left leg's surface: a frictionless plane at y = 0 facing the right leg (world -y), touching only the right
-    # leg's leg-contact geoms; priority 2 so that its condim 1 governs the contact.
+    # leg's leg-contact geoms; priority 2 so that its condim 1 governs the contact. Its size (m) is only how far the
+    # viewer draws it: a MuJoCo plane collides everywhere.
     spec.worldbody.add_geom(name=MIRROR_GEOM, type=mujoco.mjtGeom.mjGEOM_PLANE, size=(0.6, 0.6, 0.01),
                             quat=(np.sqrt(0.5), np.sqrt(0.5), 0.0, 0.0), contype=0, conaffinity=leg_contact_bit,
                             condim=1, priority=2, group=4, rgba=(0.5, 0.5, 0.9, 0.1))
