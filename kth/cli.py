@@ -165,7 +165,8 @@ def _sled_config(args: argparse.Namespace, activation: str):
     model = ModelOptions(parameter_set=args.set, law=args.law, shells=args.shells, timestep=args.timestep,
                          lump_vasti=args.lump_vasti)
     return SledConfig(preset=args.preset, activation=activation, pulse=pulse, gap=args.gap, model=model,
-                      duration=args.duration, symmetric=getattr(args, "symmetric", False))
+                      duration=args.duration, symmetric=getattr(args, "symmetric", False),
+                      settle_timestep=getattr(args, "settle_timestep", None))
 
 
 def _progress(label: str):
@@ -346,6 +347,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--symmetric", action="store_true",
                    help="simulate the right half of the symmetric test (kth.symmetry: ~1.8x faster; rigid shells, "
                         "the same activation on both legs)")
+    p.add_argument("--settle-timestep", type=float, metavar="S",
+                   help="timestep of the settle before the recorded window [s], a multiple of --timestep up to 4e-4 "
+                        "(~1.7x faster; rigid shells; the pre-load window and the crash keep --timestep)")
     _add_sled_options(p)
     p.set_defaults(func=_cmd_sled)
 

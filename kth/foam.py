@@ -348,6 +348,17 @@ def default_plate_mass(law: FoamLaw) -> float:
     return max(PLATE_MASS_MIN, PLATE_MASS_FACTOR * law.unload_stiffness * DT_REF**2)
 
 
+def settle_armature(b: Bolster, dt: float) -> float:
+    """Armature [kg] that keeps bolster b's explicit foam spring stable at timestep dt: the plate mass rule at dt.
+
+    With it the plate's effective mass is max(m_p, PLATE_MASS_FACTOR k_u dt^2), so omega dt <= 1 / sqrt(2) as at
+    DT_REF (derivation at PLATE_MASS_FACTOR). Used only while no knee touches the plate (kth.sled's coarse settle,
+    which checks that), where the plate's mass changes nothing but the stability of its round-off motion.
+    """
+    _pos("dt", dt)
+    return max(0.0, PLATE_MASS_FACTOR * b.law.unload_stiffness * dt**2 - b.plate_mass)
+
+
 def add_bolster(spec: mujoco.MjSpec, name: str, parent_body: mujoco.MjsBody | str, pos: npt.ArrayLike,
                 normal: npt.ArrayLike, size: npt.ArrayLike, law: FoamLaw, *, plate_mass: float | None = None,
                 plate_thickness: float = PLATE_THICKNESS, timeconst: float = CONTACT_TIMECONST,

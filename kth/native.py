@@ -37,6 +37,7 @@ Not supported: presets with a lumbar hinge (LumbarSpring), which raise ConfigErr
 from __future__ import annotations
 
 import contextlib
+import copy
 import ctypes
 import hashlib
 import os
@@ -47,7 +48,7 @@ import threading
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Iterator, Sequence
+from typing import Iterator, NamedTuple, Sequence
 
 import mujoco
 import numpy as np
@@ -527,9 +528,29 @@ def initial_state(ns: NativeSled) -> np.ndarray:
     return s
 
 
+class Rollout(NamedTuple):
+    """What ``rollout`` returns.
+
+    Attributes:
+        sens: Sensordata, (ncase, nstep - offset, nsensordata): row i is the state at step offset + i.
+        wall: Wall seconds of the rollout calls.
+        offset: Step of the first row: 0, or where a coarse settle (``settle_timestep``) handed over.
+        errors: Case index -> failure message, for cases whose coarse settle was invalid (a knee touched a plate).
+    """
+
+    sens: np.ndarray
+    wall: float
+    offset: int
+    errors: dict[int, str]
+
+
 def rollout(ns: NativeSled, asets: Sequence[ActivationSet], *, nthread: int = 1, nstep: int | None = None,
-            chunk: int | None = None) -> tuple[np.ndarray, float]:
+            chunk: int | None = None) -> Rollout:
     """Run one case per activation set through ``mujoco.rollout`` with the native callbacks.
+
+    With a coarse settle (``config.settle_timestep``, kth.sled.settle_schedule) the cases first run the settle at the
+    coarse step on a copy of the model (kth.sled.coarse_settle_model), keeping only the final state, and then the
+    recorded window and the crash at the model's step from there.
 
     Args:
         ns: The native sled.
@@ -538,37 +559,62 @@ def rollout(ns: NativeSled, asets: Sequence[ActivationSet], *, nthread: int = 1,
         nstep: Steps (default: kth.sled.run's n_total + 1, its last row being the final state's forward).
         chunk: Cases per rollout call (default: as many as keep the state output, which rollout requires,
             under STATE_SCRATCH_BYTES).
-
-    Returns:
-        (sensordata of shape (ncase, nstep, nsensordata), wall seconds).
     """
     from mujoco import rollout as mjr
 
+    from kth.sled import coarse_settle_model, settle_schedule, settle_touch_error
+
     m = ns.model
-    n_settle, n_total, first = step_counts(ns.config, m.opt.timestep)
+    dt = m.opt.timestep
+    n_settle, n_total, first = step_counts(ns.config, dt)
     nstep = n_total + 1 if nstep is None else nstep
+    k, n_coarse = settle_schedule(ns.config, dt)
+    offset = min(k * n_coarse, nstep)
     ctrl = controls(ns, asets)
     s0 = initial_state(ns)
     accel = field_table(ns, nstep)
     datas = [mujoco.MjData(m) for _ in range(max(1, nthread))]
     nstate = mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-    sens = np.empty((len(asets), nstep, m.nsensordata))
+    sens = np.empty((len(asets), nstep - offset, m.nsensordata))
+    errors: dict[int, str] = {}
+    if n_coarse:
+        # The field callback acts on the armed model only: the copy gets none, which is right while the pulse
+        # has not started (the coarse steps end before the recorded window).
+        mc = copy.copy(m)
+        coarse_settle_model(mc, ns.base.bolsters.bolsters, k * dt)
+        crush = [ns.sensor[f"{b.name}_crush_pos"][0] for b in ns.base.bolsters.bolsters]
     # rollout must write the full state trajectory: bound that scratch array to STATE_SCRATCH_BYTES per call.
     chunk = chunk or max(1, min(len(asets), int(STATE_SCRATCH_BYTES // (8 * nstep * nstate))))
     t0 = time.perf_counter()
     with installed(m, accel, ns.base.frame.axis):
         for a in range(0, len(asets), chunk):
             b = min(len(asets), a + chunk)
-            st = np.empty((b - a, nstep, nstate))
-            c = np.ascontiguousarray(np.broadcast_to(ctrl[a:b], (b - a, nstep, m.nu)))
-            mjr.rollout([m] * (b - a), datas, np.tile(s0, (b - a, 1)), c, nstep=nstep, state=st, sensordata=sens[a:b],
-                        skip_checks=True)
+            start = np.tile(s0, (b - a, 1))
+            if n_coarse:
+                st = np.empty((b - a, n_coarse, nstate))
+                sc = np.empty((b - a, n_coarse, m.nsensordata))
+                c = np.ascontiguousarray(np.broadcast_to(ctrl[a:b], (b - a, n_coarse, m.nu)))
+                mjr.rollout([mc] * (b - a), datas, start, c, nstep=n_coarse, state=st, sensordata=sc,
+                            skip_checks=True)
+                start = np.ascontiguousarray(st[:, -1])
+                for i, mx in enumerate(np.abs(sc[:, :, crush]).max(axis=(1, 2))):
+                    msg = settle_touch_error(replace(ns.config, activation=asets[a + i]), float(mx))
+                    if msg:
+                        errors[a + i] = msg
+                del st, sc
+            n = nstep - offset
+            st = np.empty((b - a, n, nstate))
+            c = np.ascontiguousarray(np.broadcast_to(ctrl[a:b], (b - a, n, m.nu)))
+            mjr.rollout([m] * (b - a), datas, start, c, nstep=n, state=st, sensordata=sens[a:b], skip_checks=True)
             del st
-    return sens, time.perf_counter() - t0
+    return Rollout(sens, time.perf_counter() - t0, offset, errors)
 
 
-def to_run(ns: NativeSled, aset: ActivationSet, sens: np.ndarray, wall_s: float = 0.0):
+def to_run(ns: NativeSled, aset: ActivationSet, sens: np.ndarray, wall_s: float = 0.0, *, offset: int = 0,
+           error: str | None = None):
     """A kth.sled.SledRun from one case's rollout sensordata (the channels kth.sled.run records).
+
+    ``sens`` row i is the state at step ``offset + i`` (Rollout.offset); ``error``: the case's Rollout.errors entry.
 
     ``momentum["restraint_impulse"]`` is NaN: the restraint force (a cfrc_ext sum) is not recorded by sensors, so
     the summary's momentum check is NaN for native runs.
@@ -582,8 +628,10 @@ def to_run(ns: NativeSled, aset: ActivationSet, sens: np.ndarray, wall_s: float 
     sm = ns.base
     m = ns.model
     dt = m.opt.timestep
+    if error is not None:
+        raise SimulationError(error)
     n_settle, n_total, first = step_counts(cfg, dt)
-    rows = sens[first:n_total + 1]
+    rows = sens[first - offset:n_total + 1 - offset]
     clock = rows[:, ns.sensor["kth_clock"][0]]
     if not np.all(np.isfinite(rows)) or np.any(np.diff(clock) <= 0):
         bad = np.flatnonzero(~np.isfinite(rows).all(axis=1) | np.r_[False, np.diff(clock) <= 0])
@@ -655,11 +703,12 @@ def run_cases(config, asets: Sequence[ActivationSet], *, nthread: int = 1, ns: N
     A case that diverged comes back as its SimulationError instead of a SledRun.
     """
     ns = ns or build(config)
-    sens, wall = rollout(ns, asets, nthread=nthread, chunk=chunk)
+    r = rollout(ns, asets, nthread=nthread, chunk=chunk)
     out = []
     for k, aset in enumerate(asets):
         try:
-            out.append(to_run(ns, aset, sens[k], wall / max(1, len(asets))))
+            out.append(to_run(ns, aset, r.sens[k], r.wall / max(1, len(asets)), offset=r.offset,
+                              error=r.errors.get(k)))
         except SimulationError as e:
             out.append(e)
     return out

@@ -27,7 +27,7 @@ from kth.activation import Preactivated
 from kth.activation_sets import ActivationSet, activation_set
 from kth.actuation import MuscleDriver
 from kth.anatomy import SIDES
-from kth.errors import ConfigError
+from kth.errors import ConfigError, SimulationError
 from kth.model import ModelOptions, assemble
 from kth.musculature import MuscleLayout, ShellInfo
 from kth.simulate import check_health
@@ -39,6 +39,16 @@ SUPPORTED_TIMESTEPS: tuple[float, ...] = (1e-4, 5e-5, 2.5e-5)
 RECORD_BEFORE = 0.05
 #: Pre-load window: the femur axial force averaged over the last 10 ms before the pulse (issue definition).
 PRELOAD_WINDOW = 0.010
+#: Largest ``settle_timestep`` accepted [s]: the largest compared case by case with the reference settle (at the run's
+#: 1e-4 s) by scripts/sensitivity.py, whose changes stay inside one case's reproducibility (README). The numerical
+#: limits sit far above it for the rigid model: MuJoCo's soft contacts need timeconst >= 2 dt (seat and belt contacts
+#: use the default 0.02 s), activation dynamics (tau 10 ms, kth.activation) take 25 steps a time constant, and the
+#: foam plates, the one explicit stiff element, are re-massed for the coarse step (kth.foam.settle_armature).
+MAX_SETTLE_TIMESTEP = 4e-4
+#: Crush [m] beyond which a bolster counts as touched during a coarse settle: 1 um, a thousandth of the NB0221 foam's
+#: 2.6 mm yield crush (kth/data/foam.toml: 1.7 % of 0.15 m); the reference settle's plates move by round-off only
+#: (largest foam force over the 48 sets of scripts/sensitivity.py: 6e-10 N, i.e. ~2e-16 m).
+SETTLE_TOUCH_CRUSH = 1e-6
 
 
 @cache
@@ -71,6 +81,11 @@ class SledConfig:
         settle: Settle time before the pulse [s] (None: the preset's).
         symmetric: Simulate the right half of the (left-right symmetric) test, kth.symmetry: about half the cost;
             the left channels are the right ones. Needs the same activation on both legs and ``shells = none``.
+        settle_timestep: Timestep of the settle up to the recorded window [s] (None: ``model.timestep``), an integer
+            multiple of ``model.timestep`` up to MAX_SETTLE_TIMESTEP, rigid models only. The settle is quasi-static,
+            so its steps can be coarser than the crash's (as LS-DYNA pre-loads a model by dynamic relaxation before
+            the transient run): 4e-4 s runs a preset case ~1.7x faster. The last RECORD_BEFORE of the settle (the
+            pre-load window and the filters' lead-in) and the crash run at ``model.timestep``.
     """
 
     preset: str = "nb0221"
@@ -81,6 +96,7 @@ class SledConfig:
     duration: float | None = None
     settle: float | None = None
     symmetric: bool = False
+    settle_timestep: float | None = None
 
     def __post_init__(self) -> None:
         if self.preset not in presets():
@@ -94,6 +110,15 @@ class SledConfig:
                               f"{', '.join(f'{t:g}' for t in SUPPORTED_TIMESTEPS)}")
         if not self.model.free_pelvis:
             raise ConfigError("the sled needs a free pelvis (model.free_pelvis=True)")
+        if self.settle_timestep is not None:
+            st, dt = self.settle_timestep, self.model.timestep
+            if not (isinstance(st, (int, float)) and math.isfinite(st) and 0 < st <= MAX_SETTLE_TIMESTEP * (1 + 1e-9)):
+                raise ConfigError(f"settle_timestep must be a number in (0, {MAX_SETTLE_TIMESTEP:g}] s, got {st!r}")
+            if st < dt * (1 - 1e-9) or abs(st / dt - round(st / dt)) > 1e-6:
+                raise ConfigError(f"settle_timestep {st:g} s must be an integer multiple of the timestep {dt:g} s")
+            if self.model.shells == "flex" and round(st / dt) > 1:
+                raise ConfigError("settle_timestep: flex shells need the run's timestep throughout (their explicit "
+                                  "elasticity diverges within 4 ms at 4e-4 s); use shells = none or lumped")
         aset = self.activation_set()  # validate muscle names and levels now
         if self.symmetric:
             if self.model.shells != "none":
@@ -134,6 +159,10 @@ class SledConfig:
     def settle_s(self) -> float:
         return float(self.settle if self.settle is not None else self.p("settle_s"))
 
+    @property
+    def settle_timestep_s(self) -> float:
+        return float(self.settle_timestep if self.settle_timestep is not None else self.model.timestep)
+
     def pulse_(self) -> pulses.Pulse:
         """The pulse, starting at t = 0 of the pulse clock."""
         return self.pulse if self.pulse is not None else make_pulse(self.p("pulse"))
@@ -155,7 +184,7 @@ class SledConfig:
             "parameter_set": self.model.parameter_set, "law": self.model.law, "shells": self.model.shells,
             "shell_segments": self.model.shell_segments, "lump_vasti": self.model.lump_vasti,
             "dynamics": self.model.dynamics, "timestep_s": self.model.timestep, "symmetric": self.symmetric,
-            "mujoco": mujoco.__version__,
+            "settle_timestep_s": self.settle_timestep_s, "mujoco": mujoco.__version__,
         }
 
 
@@ -471,6 +500,43 @@ class SledRun:
     frames: dict[str, np.ndarray] | None = None  # state (t, qpos, qvel, act) every few steps, for playback
 
 
+def settle_schedule(config: SledConfig, dt: float) -> tuple[int, int]:
+    """(k, n): the coarse settle's n steps of k x dt, covering the run's first n k steps of dt; (1, 0) if none.
+
+    The coarse steps end at or before the recorded window (RECORD_BEFORE before the pulse), so that every recorded
+    sample is dt apart.
+    """
+    k = round(config.settle_timestep_s / dt)
+    if k <= 1:
+        return 1, 0
+    n_settle = round(config.settle_s / dt)
+    first = max(0, n_settle - round(RECORD_BEFORE / dt))
+    return k, first // k
+
+
+def coarse_settle_model(model: mujoco.MjModel, bolsters: list[foam.Bolster], dt: float) -> None:
+    """Make ``model`` the coarse settle's (in place): timestep dt, each foam plate re-massed for it (an armature)."""
+    model.opt.timestep = dt
+    for b in bolsters:
+        model.dof_armature[model.jnt_dofadr[model.joint(b.joint).id]] = foam.settle_armature(b, dt)
+
+
+def settle_touch_error(config: SledConfig, max_crush: float) -> str | None:
+    """The failure message if a bolster was crushed more than SETTLE_TOUCH_CRUSH during the coarse settle."""
+    if max_crush <= SETTLE_TOUCH_CRUSH:
+        return None
+    return (f"sled {config.preset} {config.activation_set().name}: a knee reached its bolster during the coarse settle "
+            f"(crush {max_crush:.3g} m at settle_timestep {config.settle_timestep_s:g} s), where the plates are "
+            f"re-massed; rerun with settle_timestep = timestep")
+
+
+def _field(sm: SledModel, t_mid: np.ndarray) -> np.ndarray:
+    """The sled-frame field (gravity + pulse) at the given step midpoints, (n, 3) [m/s^2]."""
+    axis = np.asarray(sm.frame.axis, dtype=float)
+    return np.asarray(sm.frame.g_vec, dtype=float) + np.asarray(sm.frame.pulse.accel(t_mid), dtype=float)[:, None] * (
+        axis / np.linalg.norm(axis))
+
+
 def _restraint_force(sm: SledModel, data: mujoco.MjData) -> np.ndarray:
     """Total force of the sled parts on the occupant (contacts with the seat, floor, toe pan and bolster faces, and the
     belts) [N]: the external forces on the occupant's bodies, less gravity.
@@ -540,10 +606,28 @@ def run(sm: SledModel, *, record_frames: int = 0, progress: Callable[[float], No
     impulse = np.zeros(3)
     vel6 = np.zeros(6)
     # The sled-frame field at every step's midpoint, evaluated once (kth.pulse.apply_sled_frame's midpoint rule).
-    mid = (np.arange(n_total + 1) + 0.5) * dt
-    field = np.asarray(sm.frame.g_vec, dtype=float) + np.asarray(sm.frame.pulse.accel(mid), dtype=float)[:, None] * (
-        np.asarray(sm.frame.axis, dtype=float) / np.linalg.norm(sm.frame.axis))
-    for step in range(n_total + 1):
+    field = _field(sm, (np.arange(n_total + 1) + 0.5) * dt)
+    # The coarse settle (settle_timestep), on the shared model with its timestep and plate masses restored after.
+    k, n_coarse = settle_schedule(cfg, dt)
+    if n_coarse:
+        dtc = k * dt
+        field_c = _field(sm, (np.arange(n_coarse) + 0.5) * dtc)
+        saved = (float(m.opt.timestep), m.dof_armature.copy())
+        max_crush = 0.0
+        try:
+            coarse_settle_model(m, sm.bolsters.bolsters, dtc)
+            for j in range(n_coarse):
+                sm.apply(data, field_c[j])
+                mujoco.mj_step(m, data)
+                max_crush = max(max_crush, float(np.abs(data.qpos[b_qpos]).max(initial=0.0)))
+                if j % 200 == 0:
+                    check_health(data, f"sled {cfg.preset} {cfg.activation_set().name} (coarse settle)")
+        finally:
+            m.opt.timestep, m.dof_armature[:] = saved
+        err = settle_touch_error(cfg, max_crush)
+        if err:
+            raise SimulationError(err)
+    for step in range(k * n_coarse, n_total + 1):
         sm.apply(data, field[step])
         if step >= first:
             # The foam force written for this step and the crush it came from: the state at the step's start, the

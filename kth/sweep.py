@@ -36,7 +36,7 @@ GRID_AXES: dict[str, str] = {
     "parameter_set": "parameter_set", "law": "law", "shells": "shells",
 }
 _SWEEP_KEYS = {"name", "preset", "duration", "settle", "timestep", "shell_segments", "lump_vasti", "dynamics",
-               "symmetric"}
+               "symmetric", "settle_timestep"}
 _ACTIVATION_KEYS = {"sets", "subsets", "levels", "sides"}
 #: Per-case files under the output folder.
 RESULTS_DIR, CHANNELS_DIR, FAILED_DIR = "results", "channels", "failed"
@@ -80,6 +80,7 @@ class Case:
     pulse_rise_s: float | None = None
     pulse_fall_s: float | None = None
     symmetric: bool = False  # the right half of the symmetric test (kth.symmetry)
+    settle_timestep: float | None = None  # the coarse settle's step (kth.sled.SledConfig.settle_timestep)
 
     def _fields(self) -> dict:
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
@@ -91,6 +92,8 @@ class Case:
         d["levels"] = [list(x) for x in self.levels]
         if not d["symmetric"]:
             del d["symmetric"]  # full-model cases keep the ids they had before the half model existed
+        if d["settle_timestep"] is None:
+            del d["settle_timestep"]  # as do cases without a coarse settle
         return d
 
     @functools.cached_property
@@ -132,7 +135,8 @@ class Case:
                           shell_segments=self.shell_segments, lump_vasti=self.lump_vasti, dynamics=self.dynamics,
                           timestep=self.timestep)
         return SledConfig(preset=self.preset, activation=self.activation_set(), pulse=self.pulse(), gap=self.gap_m,
-                          model=mo, duration=self.duration_s, settle=self.settle_s, symmetric=self.symmetric)
+                          model=mo, duration=self.duration_s, settle=self.settle_s, symmetric=self.symmetric,
+                          settle_timestep=self.settle_timestep)
 
     def row(self) -> dict:
         """The case's columns of the results table (every swept parameter and the per-muscle levels)."""
@@ -202,8 +206,8 @@ class Sweep:
 
     def cases(self) -> Iterator[Case]:
         """Every distinct case, grouped by model configuration (passive once per configuration, level 0)."""
-        from kth.sled import _model_muscles, make_pulse, presets
         from kth.model import ModelOptions
+        from kth.sled import _model_muscles, make_pulse, presets
 
         preset = presets()[self.base["preset"]]
         for combo in self.model_combos():
@@ -282,6 +286,8 @@ def parse_sweep(text: str, *, name: str = "sweep") -> Sweep:
         dynamics = false
         symmetric = false             # true: the right half of the symmetric test (kth.symmetry, ~1.8x faster;
                                       # shells "none", the same activation on both legs)
+        settle_timestep = 4e-4        # s, the settle's step up to the recorded window (default: timestep;
+                                      # ~1.7x faster; rigid shells; kth.sled.SledConfig.settle_timestep)
 
         [activation]
         sets = ["passive", "set1", ["recfem", "bflh"], "recfem_r:0.5,vaslat"]
@@ -304,7 +310,12 @@ def parse_sweep(text: str, *, name: str = "sweep") -> Sweep:
     from kth.actuation import LAWS
     from kth.model import ModelOptions
     from kth.musculature import MODEL_PARAMETER_SETS, SHELL_MODES
-    from kth.sled import SUPPORTED_TIMESTEPS, _model_muscles, presets
+    from kth.sled import (
+        MAX_SETTLE_TIMESTEP,
+        SUPPORTED_TIMESTEPS,
+        _model_muscles,
+        presets,
+    )
 
     try:
         doc = tomllib.loads(text)
@@ -333,10 +344,17 @@ def parse_sweep(text: str, *, name: str = "sweep") -> Sweep:
         if not isinstance(v, bool):
             raise ConfigError(f"sweep.{k} must be true or false, got {v!r}")
         flags[k] = v
+    settle_dt = sw.get("settle_timestep")
+    if settle_dt is not None:
+        settle_dt = _number(settle_dt, "sweep.settle_timestep")
+        ratio = settle_dt / timestep
+        if settle_dt > MAX_SETTLE_TIMESTEP * (1 + 1e-9) or ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+            raise ConfigError(f"sweep.settle_timestep must be an integer multiple of sweep.timestep ({timestep:g} s) "
+                              f"up to {MAX_SETTLE_TIMESTEP:g} s, got {settle_dt!r}")
     base = {"preset": preset,
             "duration_s": _number(sw.get("duration", pr["duration_s"]), "sweep.duration"),
             "settle_s": _number(sw.get("settle", pr["settle_s"]), "sweep.settle"),
-            "timestep": timestep, "shell_segments": segs, **flags}
+            "timestep": timestep, "shell_segments": segs, **flags, "settle_timestep": settle_dt}
     sweep_name = sw.get("name", name)
     if not isinstance(sweep_name, str) or not sweep_name:
         raise ConfigError(f"sweep.name must be a non-empty string, got {sweep_name!r}")
@@ -430,6 +448,9 @@ def parse_sweep(text: str, *, name: str = "sweep") -> Sweep:
             raise ConfigError(f"sweep.symmetric needs grid.shells = [\"none\"], got {list(axes['shells'])!r}")
         if sides_t != SIDES:
             raise ConfigError(f"sweep.symmetric needs activation.sides = both legs, got {list(sides_t)!r}")
+    if settle_dt is not None and settle_dt > timestep * (1 + 1e-9) and "flex" in axes["shells"]:
+        raise ConfigError("sweep.settle_timestep: flex shells need the run's timestep throughout; use grid.shells = "
+                          "[\"none\"] or [\"lumped\"], or drop settle_timestep")
     # Validate every listed set against every parameter set's muscles now, before anything runs.
     for ps, valid in valid_all.items():
         for e in entries:
@@ -590,7 +611,7 @@ def results_schema():
     cols += [("preset", s), ("parameter_set", s), ("law", s), ("shells", s), ("shell_segments", i64),
              ("lump_vasti", b), ("dynamics", b), ("timestep", f64), ("duration_s", f64), ("settle_s", f64),
              ("gap_m", f64), ("pulse_shape", s), ("delta_v_mps", f64), ("pulse_duration_s", f64),
-             ("pulse_rise_s", f64), ("pulse_fall_s", f64), ("symmetric", b)]
+             ("pulse_rise_s", f64), ("pulse_fall_s", f64), ("symmetric", b), ("settle_timestep", f64)]
     for sd in SIDES:
         cols += [(f"preload_{sd}_N", f64), (f"preload_neck_{sd}_N", f64)]
         for c in ("neck", "mid"):
@@ -854,8 +875,7 @@ class _RolloutBatch:
     t0: float
     ns: object = None
     asets: list | None = None
-    sens: np.ndarray | None = None
-    wall: float = 0.0
+    result: object = None  # kth.native.Rollout
     build_s: float = 0.0
     cached: bool = False
     error: tuple[str, str] | None = None  # (message, traceback) if the batch itself could not run
@@ -890,7 +910,7 @@ def _simulate_rollout(case_dicts: Sequence[Mapping], nthread: int) -> _RolloutBa
                     _MODEL_CACHE.popitem(last=False)
         b.build_s = 0.0 if b.cached else time.perf_counter() - t0
         b.asets = [c.activation_set() for c in cases]
-        b.sens, b.wall = native.rollout(b.ns, b.asets, nthread=nthread)
+        b.result = native.rollout(b.ns, b.asets, nthread=nthread)
     except Exception as e:  # noqa: BLE001 - recorded per case, never raised
         b.error = (f"{type(e).__name__}: {e}", traceback.format_exc())
     return b
@@ -908,14 +928,15 @@ def _process_rollout(b: _RolloutBatch) -> list[dict]:
                         "dump": {"case_id": c.id, "status": "error", "error": row["error"],
                                  "traceback": b.error[1], "case": c.to_dict(), "state": {}}})
         return out
-    share = b.wall / len(b.cases)
+    r = b.result
+    share = r.wall / len(b.cases)
     results: list[dict] = []
     for k, (c, row) in enumerate(zip(b.cases, b.rows)):
         t1 = time.perf_counter()
         row["model_cached"] = b.cached
         row["build_s"] = b.build_s if k == 0 else 0.0
         try:
-            run = native.to_run(b.ns, b.asets[k], b.sens[k], share)
+            run = native.to_run(b.ns, b.asets[k], r.sens[k], share, offset=r.offset, error=r.errors.get(k))
             ch = sled_outputs.filtered_channels(run)
             summary = sled_outputs.summarize(run, ch)
             row.update(_summary_row(summary))

@@ -1,0 +1,126 @@
+"""The coarse settle (SledConfig.settle_timestep): the settle at a larger step, the recorded window and crash at dt."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kth import foam, native, sled, sled_outputs, sweep
+from kth.errors import ConfigError, SimulationError
+from kth.model import ModelOptions
+
+RIGID = ModelOptions(shells="none")
+#: One case's reproducibility (README, "How reproducible one case is": 48 sets under settle 0.25 / 0.35 s): the largest
+#: pre-load change there was 20 N and the largest peak midshaft change 5.7 %. The coarse settle must stay inside it.
+PRELOAD_TOL_N = 20.0
+PEAK_TOL = 0.057
+
+
+def _cfg(settle_timestep=None, **kw) -> sled.SledConfig:
+    kw.setdefault("activation", "set3")
+    return sled.SledConfig(model=kw.pop("model", RIGID), settle_timestep=settle_timestep, **kw)
+
+
+@pytest.mark.parametrize("value, match", [
+    (1.5e-4, "integer multiple"),
+    (5e-5, "integer multiple"),
+    (8e-4, r"\(0, 0.0004\]"),
+    (float("nan"), "settle_timestep must be"),
+    (-1e-4, "settle_timestep must be"),
+])
+def test_settle_timestep_validation(value, match):
+    with pytest.raises(ConfigError, match=match):
+        _cfg(value)
+
+
+def test_flex_shells_need_the_run_timestep():
+    with pytest.raises(ConfigError, match="flex shells"):
+        _cfg(4e-4, model=ModelOptions(shells="flex"))
+    _cfg(1e-4, model=ModelOptions(shells="flex"))  # the run's own step is no coarse settle
+
+
+def test_schedule_ends_before_the_recorded_window():
+    cfg = _cfg(4e-4)
+    k, n = sled.settle_schedule(cfg, 1e-4)
+    assert (k, n) == (4, 625)  # 0.25 s of 0.4 ms steps, then the recorded 50 ms at 0.1 ms
+    n_settle, _, first = native.step_counts(cfg, 1e-4)
+    assert k * n <= first == n_settle - 500
+    assert sled.settle_schedule(_cfg(None), 1e-4) == (1, 0)
+    # a settle that is not a multiple of the coarse step: the remainder runs at dt
+    k, n = sled.settle_schedule(_cfg(3e-4, settle=0.2), 1e-4)
+    assert k == 3 and k * n <= 1500 and 1500 - k * n < 3
+
+
+def test_settle_armature_keeps_the_plate_stable():
+    law = foam.FoamLaw.preset("nb0221")
+    b = foam.Bolster("b", "b_plate", "b_crush", "b_face", law, (-1.0, 0.0, 0.0), foam.default_plate_mass(law))
+    for dt in (1e-4, 2e-4, 4e-4):
+        m_eff = b.plate_mass + foam.settle_armature(b, dt)
+        assert np.sqrt(law.unload_stiffness / m_eff) * dt <= 1.0 / np.sqrt(2.0) + 1e-12
+    assert foam.settle_armature(b, 1e-4) == 0.0  # the default plate is already sized for 1e-4 s
+
+
+@pytest.fixture(scope="module")
+def coarse_vs_fine():
+    out = {}
+    for st in (None, 4e-4):
+        cfg = _cfg(st)
+        sm = sled.build(cfg)
+        ts, arm = float(sm.model.opt.timestep), sm.model.dof_armature.copy()
+        run = sled.run(sm)
+        # the shared model is left as it was (sweep workers reuse it)
+        assert sm.model.opt.timestep == ts and np.array_equal(sm.model.dof_armature, arm)
+        (nat,) = native.run_cases(cfg, [cfg.activation_set()]) if native.available() else (None,)
+        out[st] = (run, nat)
+    return out
+
+
+def _summary(run) -> dict:
+    return sled_outputs.summarize(run, sled_outputs.filtered_channels(run))
+
+
+def test_coarse_settle_stays_inside_one_cases_reproducibility(coarse_vs_fine):
+    fine, coarse = _summary(coarse_vs_fine[None][0]), _summary(coarse_vs_fine[4e-4][0])
+    assert fine["preload_N"]["l"] > 1000.0  # set 3 braces (thesis Table 7.1: ~300 N per muscle)
+    for s in ("l", "r"):
+        assert abs(coarse["preload_N"][s] - fine["preload_N"][s]) < PRELOAD_TOL_N
+        p, q = coarse["peak_axial_N"][f"{s}_mid"], fine["peak_axial_N"][f"{s}_mid"]
+        assert abs(p - q) < PEAK_TOL * q
+    a, b = coarse_vs_fine[4e-4][0], coarse_vs_fine[None][0]
+    np.testing.assert_array_equal(a.t, b.t)  # the recorded samples are the same dt apart
+
+
+@pytest.mark.skipif(not native.available(), reason="no C compiler for the native path")
+def test_native_coarse_settle_matches_the_default_path(coarse_vs_fine):
+    ref, nat = coarse_vs_fine[4e-4]
+    np.testing.assert_array_equal(nat.t, ref.t)
+    for k in ("femur_l_mid_axial_N", "femur_r_neck_axial_N", "bolster_l_N"):
+        a, b = nat.channels[k], ref.channels[k]
+        assert np.sqrt(np.mean((a - b) ** 2)) < 0.01 * np.abs(b).max(), k
+
+
+def test_a_knee_on_the_bolster_during_the_coarse_settle_fails_the_case():
+    # A 0.1 mm gap: the braced knee presses on the plate while settling, which the re-massed plate cannot model.
+    cfg = _cfg(4e-4, gap=1e-4)
+    with pytest.raises(SimulationError, match="reached its bolster during the coarse settle"):
+        sled.run(sled.build(cfg))
+    if native.available():
+        (r,) = native.run_cases(cfg, [cfg.activation_set()])
+        assert isinstance(r, SimulationError) and "coarse settle" in str(r)
+
+
+def test_sweep_settle_timestep():
+    base = '[sweep]\nduration = 0.02\n[activation]\nsets = ["set1"]\n[grid]\nshells = ["none"]\n'
+    plain = next(sweep.parse_sweep(base).cases())
+    coarse = next(sweep.parse_sweep(base.replace("duration = 0.02", "duration = 0.02\nsettle_timestep = 4e-4"))
+                  .cases())
+    assert plain.settle_timestep is None and "settle_timestep" not in plain.physics()  # earlier ids unchanged
+    assert coarse.settle_timestep == 4e-4 and coarse.id != plain.id
+    assert coarse.config().settle_timestep == 4e-4 and coarse.model_key() != plain.model_key()
+    assert "settle_timestep" in coarse.row()
+    for bad in ("settle_timestep = 1.5e-4", "settle_timestep = 1e-3", 'settle_timestep = "fast"'):
+        with pytest.raises(ConfigError, match="sweep.settle_timestep"):
+            sweep.parse_sweep(base.replace("duration = 0.02", f"duration = 0.02\n{bad}"))
+    with pytest.raises(ConfigError, match="sweep.settle_timestep: flex"):
+        sweep.parse_sweep(base.replace("duration = 0.02", "duration = 0.02\nsettle_timestep = 4e-4")
+                          .replace('shells = ["none"]', 'shells = ["none", "flex"]'))
