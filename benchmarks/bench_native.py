@@ -2,7 +2,8 @@
 
 Run: ``.venv/bin/python benchmarks/bench_native.py [--cases 8] [--settle S --duration S] [--shells none half flex]``
 (preset times by default: full-length cases, 0.3 s settle + 0.15 s crash = 4501 steps; ``half`` is the rigid model's
-symmetric half, kth.symmetry, and the last line gives its speed-up over the full rigid model). For each model it prints
+symmetric half, kth.symmetry; ``fast`` is the half model with the coarse settle, settle_timestep 4e-4 s, as
+examples/sweeps/all_subsets_fast.toml runs it; the last lines give their speed-ups over the full rigid model). For each model it prints
 us/step and cases/s of the default path (one process, kth.sled.run on a shared compiled model, as a sweep worker
 does), of rollout on 1 and 2 threads, and the projected wall time of the full 8192-subset sweep on this machine
 (default path: 2 worker processes, i.e. twice its one-process rate; rollout: its 2-thread rate). Model builds are
@@ -35,14 +36,16 @@ def main() -> None:
     ap.add_argument("--ref-cases", type=int, default=2, help="cases run on the default path (slow)")
     ap.add_argument("--settle", type=float)
     ap.add_argument("--duration", type=float)
-    ap.add_argument("--shells", nargs="+", default=["none", "half", "flex"], choices=["none", "half", "flex", "lumped"])
+    ap.add_argument("--shells", nargs="+", default=["none", "half", "fast", "flex"],
+                    choices=["none", "half", "fast", "flex", "lumped"])
     ap.add_argument("--json", help="also write the numbers here")
     a = ap.parse_args()
     res = {"mujoco": mujoco.__version__, "models": []}
     for shells in a.shells:
-        half = shells == "half"
+        half = shells in ("half", "fast")
         cfg = sled.SledConfig(model=ModelOptions(shells="none" if half else shells), settle=a.settle,
-                              duration=a.duration, symmetric=half)
+                              duration=a.duration, symmetric=half,
+                              settle_timestep=4e-4 if shells == "fast" else None)
         valid = tuple(sled._model_muscles(cfg.model))
         asets = []
         for s in SETS:
@@ -54,7 +57,8 @@ def main() -> None:
             asets = asets + asets
         asets = asets[:a.cases]
         n_settle, n_total, _ = native.step_counts(cfg, cfg.model.timestep)
-        nstep = n_total + 1
+        ratio, n_coarse = sled.settle_schedule(cfg, cfg.model.timestep)
+        nstep = n_total + 1 - (ratio - 1) * n_coarse  # mj_step calls a case makes (coarse settle steps count once)
         r = {"shells": shells, "steps_per_case": nstep}
         # Default path: a sweep worker's loop (one compiled model, fresh drivers per case).
         base = sled.build(cfg)
@@ -69,8 +73,10 @@ def main() -> None:
         native.library()
         try:
             for nthread in (1, 2):
-                sens, wall = native.rollout(ns, asets, nthread=nthread, chunk=min(len(asets), 8))
-                runs = [native.to_run(ns, aset, sens[k]) for k, aset in enumerate(asets)]
+                ro = native.rollout(ns, asets, nthread=nthread, chunk=min(len(asets), 8))
+                wall = ro.wall
+                runs = [native.to_run(ns, aset, ro.sens[k], offset=ro.offset, error=ro.errors.get(k))
+                        for k, aset in enumerate(asets)]
                 r[f"rollout{nthread}_s_per_case"] = wall / len(asets)
                 r[f"rollout{nthread}_us_per_step"] = 1e6 * wall / len(asets) / nstep * nthread
             err = 0.0
@@ -98,10 +104,12 @@ def main() -> None:
         else:
             print(f"  rollout failed: {r['error']}", flush=True)
     by = {r["shells"]: r for r in res["models"] if r.get("ok")}
-    if "none" in by and "half" in by:
-        for nthread in (1, 2):
-            k = f"rollout{nthread}_s_per_case"
-            print(f"half model vs full rigid model, rollout on {nthread} thread(s): {by['none'][k] / by['half'][k]:.2f}x")
+    for variant in ("half", "fast"):
+        if "none" in by and variant in by:
+            for nthread in (1, 2):
+                k = f"rollout{nthread}_s_per_case"
+                print(f"{variant} vs full rigid model, rollout on {nthread} thread(s): "
+                      f"{by['none'][k] / by[variant][k]:.2f}x")
     if a.json:
         with open(a.json, "w") as f:
             json.dump(res, f, indent=2)

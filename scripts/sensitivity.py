@@ -11,7 +11,8 @@ dt 1e-4 s):
 
 - settle 0.25 s and 0.35 s: the same occupant, braced 50 ms less or more before the pulse (the pre-load is static to
   within what these print, so any change of the peak is the crash's sensitivity to the state, not a settle error);
-- dt 5e-5 s: the timestep-convergence check, case by case.
+- dt 5e-5 s: the timestep-convergence check, case by case;
+- settle dt 4e-4 s: the coarse settle (kth.sled.SledConfig.settle_timestep): the settle's first 0.25 s at 0.4 ms steps.
 
 It prints, per perturbation, the median / 90th percentile / largest absolute change of the pre-load (N) and of the
 CFC 600 peak axial force (%) at the left midshaft and neck. Uses the native batched path (kth.native) if a C compiler is
@@ -31,8 +32,8 @@ from kth import native, sled, sled_outputs
 from kth.activation_sets import activation_set
 from kth.model import ModelOptions
 
-PERTURBATIONS = {"settle 0.25 s": dict(settle=0.25), "settle 0.35 s": dict(settle=0.35),
-                 "dt 5e-5 s": dict(timestep=5e-5)}
+PERTURBATIONS = {"settle 0.25 s": {"settle": 0.25}, "settle 0.35 s": {"settle": 0.35},
+                 "dt 5e-5 s": {"timestep": 5e-5}, "settle dt 4e-4 s": {"settle_timestep": 4e-4}}
 METRICS = ("preload_mid_N", "preload_neck_N", "peak_mid_N", "peak_neck_N")
 
 
@@ -84,7 +85,8 @@ def main() -> None:
           f"{'peak mid |d%| med/p90/max':>26s} | {'peak neck':>18s} | failed")
     for name, kw in PERTURBATIONS.items():
         model = ModelOptions(shells="none", timestep=kw.get("timestep", 1e-4))
-        x = measure(sled.SledConfig(model=model, settle=kw.get("settle")), sets)
+        x = measure(sled.SledConfig(model=model, settle=kw.get("settle"), settle_timestep=kw.get("settle_timestep")),
+                    sets)
         d = np.abs(x - ref)
         d[:, 2:] *= 100.0 / ref[:, 2:]
         stats = {m: [float(np.nanmedian(d[:, i])), float(np.nanpercentile(d[:, i], 90)), float(np.nanmax(d[:, i]))]
