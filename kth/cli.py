@@ -165,7 +165,8 @@ def _sled_config(args: argparse.Namespace, activation: str):
     model = ModelOptions(parameter_set=args.set, law=args.law, shells=args.shells, timestep=args.timestep,
                          lump_vasti=args.lump_vasti)
     return SledConfig(preset=args.preset, activation=activation, pulse=pulse, gap=args.gap, model=model,
-                      duration=args.duration, symmetric=getattr(args, "symmetric", False),
+                      duration=args.duration, settle=getattr(args, "settle", None),
+                      symmetric=getattr(args, "symmetric", False),
                       settle_timestep=getattr(args, "settle_timestep", None))
 
 
@@ -201,6 +202,10 @@ def _cmd_sled(args: argparse.Namespace) -> int:
     pk = summary["peak_axial_N"]
     print(f"pre-load L/R {pre['l']:.0f}/{pre['r']:.0f} N; peak midshaft L/R {pk['l_mid']:.0f}/{pk['r_mid']:.0f} N"
           f" (CFC 600); first fracture {summary['first_fracture_s']}; wall {run.wall_s:.1f} s")
+    drift = max(summary["preload_drift_N_per_s"].values(), key=abs) * sled.DRIFT_WINDOW
+    if abs(drift) > sled.DRIFT_FLAG_N:
+        print(f"note: the pre-load was still settling ({drift:+.0f} N over the last "
+              f"{1e3 * sled.DRIFT_WINDOW:.0f} ms before the pulse); a longer --settle gives its static value")
     print(f"wrote {out}/channels.csv, summary.json, femur_axial_force.png, femur_stress.png, isomme/")
     return 0
 
@@ -260,6 +265,7 @@ def _add_sled_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--shells", default="flex", help="flex | lumped | none")
     p.add_argument("--lump-vasti", action="store_true", help="one lumped vasti muscle (thesis 6.2)")
     p.add_argument("--duration", type=float, help="seconds after the pulse starts (default: the preset's 0.15)")
+    p.add_argument("--settle", type=float, help="seconds of settling before the pulse (default: the preset's 0.3)")
     p.add_argument("--timestep", type=float, default=1e-4, help="1e-4 | 5e-5 | 2.5e-5")
 
 

@@ -39,6 +39,14 @@ SUPPORTED_TIMESTEPS: tuple[float, ...] = (1e-4, 5e-5, 2.5e-5)
 RECORD_BEFORE = 0.05
 #: Pre-load window: the femur axial force averaged over the last 10 ms before the pulse (issue definition).
 PRELOAD_WINDOW = 0.010
+#: Drift window: the pre-load's trend (least-squares slope of the midshaft axial force) is fitted over the last 40 ms
+#: before the pulse, the recorded settle less a 10 ms margin, to tell a settled case from one still moving.
+DRIFT_WINDOW = 0.040
+#: A run counts as still settling when that trend moves the midshaft force by more than this over DRIFT_WINDOW [A]:
+#: measured on the half model at the preset's 0.3 s settle, settled sets move by <= 0.2 N (passive, sets 1-3, vastus
+#: lateralis) and the slow hamstring sets by 84-132 N (biceps femoris alone; pectineus + gracilis + sartorius +
+#: semitendinosus), so 10 N lies an order of magnitude from both.
+DRIFT_FLAG_N = 10.0
 #: Largest ``settle_timestep`` accepted [s]: the largest compared case by case with the reference settle (at the run's
 #: 1e-4 s) by scripts/sensitivity.py, whose changes stay inside one case's reproducibility (README). The numerical
 #: limits sit far above it for the rigid model: MuJoCo's soft contacts need timeconst >= 2 dt (seat and belt contacts

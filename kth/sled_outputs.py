@@ -16,7 +16,7 @@ import numpy as np  # noqa: E402
 from kth import criteria, isomme, j211  # noqa: E402
 from kth.anatomy import SIDES  # noqa: E402
 from kth.report import write_csv  # noqa: E402
-from kth.sled import PRELOAD_WINDOW, SledRun  # noqa: E402
+from kth.sled import DRIFT_WINDOW, PRELOAD_WINDOW, SledRun  # noqa: E402
 
 SECTIONS = ("neck", "mid")
 #: Section properties used for beam-theory stress at each cut (kth/data/criteria.toml).
@@ -48,6 +48,10 @@ def summarize(run: SledRun, ch: Mapping[str, np.ndarray]) -> dict:
     out: dict = {"settings": run.config.settings(), "wall_time_s": run.wall_s}
     out["preload_N"] = {s: float(np.mean(ch[f"femur_{s}_mid_axial_N"][pre])) for s in SIDES}
     out["preload_neck_N"] = {s: float(np.mean(ch[f"femur_{s}_neck_axial_N"][pre])) for s in SIDES}
+    # Has the occupant settled? The pre-load's trend over the last DRIFT_WINDOW (N/s; ~0 when settled).
+    win = (t >= -DRIFT_WINDOW) & (t < 0)
+    out["preload_drift_N_per_s"] = {s: float(np.polyfit(t[win], ch[f"femur_{s}_mid_axial_N"][win], 1)[0])
+                                    for s in SIDES}
     peaks, tpeak, stress_peak = {}, {}, {}
     fracture = None
     limit = criteria.ultimate_stress("femur")

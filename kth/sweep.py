@@ -532,6 +532,7 @@ def _summary_row(summary: dict) -> dict:
     for s in SIDES:
         r[f"preload_{s}_N"] = summary["preload_N"][s]
         r[f"preload_neck_{s}_N"] = summary["preload_neck_N"][s]
+        r[f"preload_drift_{s}_N_per_s"] = summary["preload_drift_N_per_s"][s]
         for c in ("neck", "mid"):
             r[f"peak_{s}_{c}_N"] = summary["peak_axial_N"][f"{s}_{c}"]
             r[f"time_of_peak_{s}_{c}_s"] = summary["time_of_peak_s"][f"{s}_{c}"]
@@ -543,6 +544,7 @@ def _summary_row(summary: dict) -> dict:
         r[f"euro_ncap_band_{s}"] = inj["euro_ncap_band"]
         r[f"euro_ncap_above_lower_{s}"] = inj["euro_ncap_above_lower_limit"]
     r["preload_N"] = 0.5 * (r["preload_r_N"] + r["preload_l_N"])
+    r["preload_drift_N_per_s"] = max((r[f"preload_drift_{s}_N_per_s"] for s in SIDES), key=abs)
     r["peak_mid_N"] = max(r["peak_r_mid_N"], r["peak_l_mid_N"])
     r["peak_N"] = max(r[f"peak_{s}_{c}_N"] for s in SIDES for c in ("neck", "mid"))
     r["kuppa_ais2"] = max(r["kuppa_ais2_r"], r["kuppa_ais2_l"])
@@ -613,12 +615,13 @@ def results_schema():
              ("gap_m", f64), ("pulse_shape", s), ("delta_v_mps", f64), ("pulse_duration_s", f64),
              ("pulse_rise_s", f64), ("pulse_fall_s", f64), ("symmetric", b), ("settle_timestep", f64)]
     for sd in SIDES:
-        cols += [(f"preload_{sd}_N", f64), (f"preload_neck_{sd}_N", f64)]
+        cols += [(f"preload_{sd}_N", f64), (f"preload_neck_{sd}_N", f64), (f"preload_drift_{sd}_N_per_s", f64)]
         for c in ("neck", "mid"):
             cols += [(f"peak_{sd}_{c}_N", f64), (f"time_of_peak_{sd}_{c}_s", f64), (f"peak_stress_{sd}_{c}_Pa", f64)]
         cols += [(f"kuppa_ais2_{sd}", f64), (f"kuppa_ais3_{sd}", f64), (f"fmvss208_pass_{sd}", b),
                  (f"euro_ncap_band_{sd}", s), (f"euro_ncap_above_lower_{sd}", b)]
-    cols += [("preload_N", f64), ("peak_mid_N", f64), ("peak_N", f64), ("kuppa_ais2", f64), ("kuppa_ais3", f64),
+    cols += [("preload_N", f64), ("preload_drift_N_per_s", f64), ("peak_mid_N", f64), ("peak_N", f64),
+             ("kuppa_ais2", f64), ("kuppa_ais3", f64),
              ("euro_ncap_band", s), ("first_fracture_s", f64), ("first_fracture_site", s),
              ("momentum_rel_error", f64), ("model_cached", b), ("build_s", f64), ("sim_wall_s", f64),
              ("wall_s", f64), ("worker", s)]

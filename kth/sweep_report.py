@@ -16,6 +16,7 @@ import numpy as np  # noqa: E402
 from kth import criteria  # noqa: E402
 from kth.activation_sets import SIDES, _named_sets  # noqa: E402
 from kth.errors import ConfigError  # noqa: E402
+from kth.sled import DRIFT_FLAG_N, DRIFT_WINDOW  # noqa: E402
 from kth.sweep import LEVEL_MUSCLES, read_results  # noqa: E402
 
 #: Columns that make a scenario: everything swept or fixed but the activation set.
@@ -105,8 +106,10 @@ def write_report(results_dir: str | Path, out: str | Path | None = None) -> dict
                             "preload_N": r["preload_N"], "peak_mid_N": r["peak_mid_N"], "peak_N": r["peak_N"],
                             "kuppa_ais2": r["kuppa_ais2"], "kuppa_ais3": r["kuppa_ais3"],
                             "euro_ncap_band": r["euro_ncap_band"], "first_fracture_s": r["first_fracture_s"],
-                            "first_fracture_site": r["first_fracture_site"]})
+                            "first_fracture_site": r["first_fracture_site"],
+                            "preload_drift_N_per_s": r.get("preload_drift_N_per_s")})
         md += [f"## {label} ({len(rs)} cases)", ""]
+        md += _settling_lines(rs)
         by = (("pre-load", np.argsort(-pre, kind="stable")), ("peak femur force", np.argsort(-pk, kind="stable")))
         for name, order in by:
             md += [f"Ranked by {name} (largest first; top 10, bottom 3):", "",
@@ -174,8 +177,35 @@ def write_report(results_dir: str | Path, out: str | Path | None = None) -> dict
         files += ["marginal_effects.png", "injury.png", "thesis_sets.png"]
     md += ["Files: " + ", ".join(files), ""]
     (out / "report.md").write_text("\n".join(md) + "\n")
-    return {"cases": len(rows), "ok": len(ok), "failed": len(bad), "scenarios": len(scenarios), "out": str(out),
+    return {"cases": len(rows), "ok": len(ok), "failed": len(bad), "unsettled": len(unsettled(ok)),
+            "scenarios": len(scenarios), "out": str(out),
             "files": files + ["report.md"], "thesis_sets": placed}
+
+
+def unsettled(rows: list[dict]) -> list[dict]:
+    """The cases whose pre-load still drifts by more than DRIFT_FLAG_N over the drift window, largest drift first
+    (results written before the drift was recorded have none and are not listed)."""
+    flagged = [r for r in rows if r.get("preload_drift_N_per_s") is not None
+               and abs(r["preload_drift_N_per_s"]) * DRIFT_WINDOW > DRIFT_FLAG_N]
+    return sorted(flagged, key=lambda r: -abs(r["preload_drift_N_per_s"]))
+
+
+def _settling_lines(rs: list[dict]) -> list[str]:
+    if all(r.get("preload_drift_N_per_s") is None for r in rs):
+        return ["Settling: not recorded by the sweep that wrote these results.", ""]
+    flagged = unsettled(rs)
+    ms = 1e3 * DRIFT_WINDOW
+    head = (f"Settling: {len(flagged)} of {len(rs)} cases still moved their pre-load by more than {DRIFT_FLAG_N:g} N "
+            f"over the last {ms:.0f} ms before the pulse (their pre-load is not yet the static one; a longer settle "
+            "changes it).")
+    lines = [head]
+    if flagged:
+        lines += ["", f"| set | muscles | pre-load [N] | change over {ms:.0f} ms [N] |", "|---|---|---|---|"]
+        lines += [f"| {r['label']} | {r['muscles']} | {r['preload_N']:.0f} | "
+                  f"{r['preload_drift_N_per_s'] * DRIFT_WINDOW:+.0f} |" for r in flagged[:10]]
+        if len(flagged) > 10:
+            lines.append(f"| ... {len(flagged) - 10} more | | | |")
+    return lines + [""]
 
 
 def _save(fig, path: Path) -> None:

@@ -124,3 +124,23 @@ def test_sweep_settle_timestep():
     with pytest.raises(ConfigError, match="sweep.settle_timestep: flex"):
         sweep.parse_sweep(base.replace("duration = 0.02", "duration = 0.02\nsettle_timestep = 4e-4")
                           .replace('shells = ["none"]', 'shells = ["none", "flex"]'))
+
+
+def test_preload_drift_is_the_trend_before_the_pulse():
+    from dataclasses import replace
+
+    from kth import sweep_report
+
+    run = sled.run(sled.build(sled.SledConfig(model=RIGID, settle=0.06, duration=0.01)))
+    ch = dict(run.channels)
+    ch["femur_l_mid_axial_N"] = 300.0 + 2500.0 * run.t  # rising 2500 N/s: 100 N over the 40 ms window
+    ch["femur_r_mid_axial_N"] = np.full_like(run.t, 300.0)  # settled
+    ramp = replace(run, channels=ch)
+    s = _summary(ramp)
+    assert s["preload_drift_N_per_s"]["l"] == pytest.approx(2500.0, rel=1e-9)
+    assert abs(s["preload_drift_N_per_s"]["r"]) < 1e-9
+    row = sweep._summary_row(s)
+    assert row["preload_drift_N_per_s"] == pytest.approx(2500.0, rel=1e-9)
+    flagged = sweep_report.unsettled([{**row, "label": "ramp"}, {**row, "preload_drift_N_per_s": 200.0},
+                                      {**row, "preload_drift_N_per_s": None}])
+    assert [r["preload_drift_N_per_s"] for r in flagged] == [pytest.approx(2500.0)]  # 8 N over 40 ms is settled

@@ -39,7 +39,7 @@ def test_pulse_csv_with_nan_is_a_config_error(tmp_path):
 @pytest.mark.parametrize("args", [
     ["--preset", "nb9999"], ["--activation", "set9"], ["--activation", "vaslat:1.5"], ["--gap", "0"],
     ["--timestep", "1.5e-4"], ["--pulse", "csv:NANFILE"], ["--settle-timestep", "1.5e-4"],
-    ["--settle-timestep", "4e-4", "--shells", "flex"],
+    ["--settle-timestep", "4e-4", "--shells", "flex"], ["--settle", "0"],
 ])
 def test_cli_bad_input_writes_nothing(tmp_path, capsys, args):
     nan = tmp_path / "nan.csv"
