@@ -166,6 +166,7 @@ def _sled_config(args: argparse.Namespace, activation: str):
                          lump_vasti=args.lump_vasti)
     return SledConfig(preset=args.preset, activation=activation, pulse=pulse, gap=args.gap, model=model,
                       duration=args.duration, settle=getattr(args, "settle", None),
+                      settle_max=getattr(args, "settle_max", None),
                       symmetric=getattr(args, "symmetric", False),
                       settle_timestep=getattr(args, "settle_timestep", None))
 
@@ -205,7 +206,8 @@ def _cmd_sled(args: argparse.Namespace) -> int:
     drift = max(summary["preload_drift_N_per_s"].values(), key=abs) * sled.DRIFT_WINDOW
     if abs(drift) > sled.DRIFT_FLAG_N:
         print(f"note: the pre-load was still settling ({drift:+.0f} N over the last "
-              f"{1e3 * sled.DRIFT_WINDOW:.0f} ms before the pulse); a longer --settle gives its static value")
+              f"{1e3 * sled.DRIFT_WINDOW:.0f} ms before the pulse); a longer --settle or --settle-max gives its "
+              "static value")
     print(f"wrote {out}/channels.csv, summary.json, femur_axial_force.png, femur_stress.png, isomme/")
     return 0
 
@@ -266,6 +268,8 @@ def _add_sled_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--lump-vasti", action="store_true", help="one lumped vasti muscle (thesis 6.2)")
     p.add_argument("--duration", type=float, help="seconds after the pulse starts (default: the preset's 0.15)")
     p.add_argument("--settle", type=float, help="seconds of settling before the pulse (default: the preset's 0.3)")
+    p.add_argument("--settle-max", type=float, metavar="S",
+                   help="extend the settle, 0.1 s at a time, up to S seconds while the pre-load still drifts")
     p.add_argument("--timestep", type=float, default=1e-4, help="1e-4 | 5e-5 | 2.5e-5")
 
 

@@ -457,6 +457,7 @@ def build(config, *, lag: bool = True) -> NativeSled:
         a.actlimited = mujoco.mjtLimited.mjLIMITED_FALSE
     S, O = mujoco.mjtSensor, mujoco.mjtObj
     spec.add_sensor(name="kth_clock", type=S.mjSENS_CLOCK)
+    spec.add_sensor(name="kth_kinetic_energy", type=S.mjSENS_E_KINETIC)  # settle_max's test (kth.sled.still_moving)
     for b in bol:
         spec.add_sensor(name=f"{b.name}_foam_force", type=S.mjSENS_ACTUATORFRC, objtype=O.mjOBJ_ACTUATOR,
                         objname=f"{b.name}_foam")
@@ -534,23 +535,70 @@ class Rollout(NamedTuple):
     Attributes:
         sens: Sensordata, (ncase, nstep - offset, nsensordata): row i is the state at step offset + i.
         wall: Wall seconds of the rollout calls.
-        offset: Step of the first row: 0, or where a coarse settle (``settle_timestep``) handed over.
+        offset: Step of the first row: 0, or where the settle run ahead of the recorded window (``settle_timestep``,
+            ``settle_max``) handed over.
         errors: Case index -> failure message, for cases whose coarse settle was invalid (a knee touched a plate).
+        settle_extra: Per case, how much ``settle_max`` extended the settle [s].
     """
 
     sens: np.ndarray
     wall: float
     offset: int
     errors: dict[int, str]
+    settle_extra: np.ndarray
+
+
+def _settle_ahead(ns: NativeSled, models: tuple[mujoco.MjModel, mujoco.MjModel], datas: list, start: np.ndarray,
+                  ctrl: np.ndarray, n: int, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Run the cases' settle ahead of the recorded window, n steps of k dt on models[0], then extend it at dt on
+    models[1] while settle_max allows and a case still moves (kth.sled.still_moving). Both models are unarmed copies
+    (no field: the pulse has not started); models[0] is the coarse one when k > 1. ``ctrl``: (ncase, 1, nu).
+
+    Returns (final states, largest plate crush per case during the k dt steps, settle extension per case [s]).
+    """
+    from mujoco import rollout as mjr
+
+    from kth.sled import DRIFT_WINDOW, SETTLE_EXTEND_S, still_moving
+
+    cfg = ns.config
+    dt = ns.model.opt.timestep
+    crush = [ns.sensor[f"{b.name}_crush_pos"][0] for b in ns.base.bolsters.bolsters]
+    ke = ns.sensor["kth_kinetic_energy"][0]
+    states = start.copy()
+    max_crush = np.zeros(len(states))
+    extra = np.zeros(len(states))
+    todo, model, nsteps, step, extending = np.arange(len(states)), models[0], n, k * dt, False
+    while todo.size:
+        for d in datas:  # no applied force carries over from a previous crash phase on these datas
+            d.xfrc_applied[:] = 0.0
+        st = np.empty((todo.size, nsteps, states.shape[1]))
+        sc = np.empty((todo.size, nsteps, ns.model.nsensordata))
+        c = np.ascontiguousarray(np.broadcast_to(ctrl[todo], (todo.size, nsteps, ns.model.nu)))
+        mjr.rollout([model] * todo.size, datas, np.ascontiguousarray(states[todo]), c, nstep=nsteps, state=st,
+                    sensordata=sc, skip_checks=True)
+        states[todo] = st[:, -1]
+        if extending:
+            extra[todo] += nsteps * step
+        else:
+            max_crush[todo] = np.abs(sc[:, :, crush]).max(axis=(1, 2), initial=0.0)
+        if cfg.settle_max is None:
+            break
+        nwin = max(2, round(DRIFT_WINDOW / step))
+        moving = np.array([still_moving(sc[i, -nwin:, ke], cfg) for i in range(todo.size)], dtype=bool)
+        model, step, extending = models[1], dt, True
+        nsteps = max(1, round(SETTLE_EXTEND_S / dt))
+        todo = todo[moving & (cfg.settle_s + extra[todo] + nsteps * dt <= cfg.settle_max + 1e-9)]
+    return states, max_crush, extra
 
 
 def rollout(ns: NativeSled, asets: Sequence[ActivationSet], *, nthread: int = 1, nstep: int | None = None,
             chunk: int | None = None) -> Rollout:
     """Run one case per activation set through ``mujoco.rollout`` with the native callbacks.
 
-    With a coarse settle (``config.settle_timestep``, kth.sled.settle_schedule) the cases first run the settle at the
-    coarse step on a copy of the model (kth.sled.coarse_settle_model), keeping only the final state, and then the
-    recorded window and the crash at the model's step from there.
+    With a settle run ahead of the recorded window (``config.settle_timestep`` or ``settle_max``,
+    kth.sled.settle_schedule) the cases first run that part on a copy of the model (coarse: kth.sled.
+    coarse_settle_model), extended case by case at the model's step under settle_max, keeping only the final
+    states; then the recorded window and the crash at the model's step from there.
 
     Args:
         ns: The native sled.
@@ -566,10 +614,10 @@ def rollout(ns: NativeSled, asets: Sequence[ActivationSet], *, nthread: int = 1,
 
     m = ns.model
     dt = m.opt.timestep
-    n_settle, n_total, first = step_counts(ns.config, dt)
+    _, n_total, _ = step_counts(ns.config, dt)
     nstep = n_total + 1 if nstep is None else nstep
-    k, n_coarse = settle_schedule(ns.config, dt)
-    offset = min(k * n_coarse, nstep)
+    k, n_pre = settle_schedule(ns.config, dt)
+    offset = min(k * n_pre, nstep)
     ctrl = controls(ns, asets)
     s0 = initial_state(ns)
     accel = field_table(ns, nstep)
@@ -577,12 +625,14 @@ def rollout(ns: NativeSled, asets: Sequence[ActivationSet], *, nthread: int = 1,
     nstate = mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS)
     sens = np.empty((len(asets), nstep - offset, m.nsensordata))
     errors: dict[int, str] = {}
-    if n_coarse:
-        # The field callback acts on the armed model only: the copy gets none, which is right while the pulse
-        # has not started (the coarse steps end before the recorded window).
-        mc = copy.copy(m)
-        coarse_settle_model(mc, ns.base.bolsters.bolsters, k * dt)
-        crush = [ns.sensor[f"{b.name}_crush_pos"][0] for b in ns.base.bolsters.bolsters]
+    extra = np.zeros(len(asets))
+    if n_pre:
+        # The field callback acts on the armed model only: the copies get none, which is right while the pulse
+        # has not started (the settle ahead ends before the recorded window).
+        fine = copy.copy(m)
+        coarse = copy.copy(m) if k > 1 else fine
+        if k > 1:
+            coarse_settle_model(coarse, ns.base.bolsters.bolsters, k * dt)
     # rollout must write the full state trajectory: bound that scratch array to STATE_SCRATCH_BYTES per call.
     chunk = chunk or max(1, min(len(asets), int(STATE_SCRATCH_BYTES // (8 * nstep * nstate))))
     t0 = time.perf_counter()
@@ -590,31 +640,30 @@ def rollout(ns: NativeSled, asets: Sequence[ActivationSet], *, nthread: int = 1,
         for a in range(0, len(asets), chunk):
             b = min(len(asets), a + chunk)
             start = np.tile(s0, (b - a, 1))
-            if n_coarse:
-                st = np.empty((b - a, n_coarse, nstate))
-                sc = np.empty((b - a, n_coarse, m.nsensordata))
-                c = np.ascontiguousarray(np.broadcast_to(ctrl[a:b], (b - a, n_coarse, m.nu)))
-                mjr.rollout([mc] * (b - a), datas, start, c, nstep=n_coarse, state=st, sensordata=sc,
-                            skip_checks=True)
-                start = np.ascontiguousarray(st[:, -1])
-                for i, mx in enumerate(np.abs(sc[:, :, crush]).max(axis=(1, 2))):
-                    msg = settle_touch_error(replace(ns.config, activation=asets[a + i]), float(mx))
+            if n_pre:
+                start, crush, extra[a:b] = _settle_ahead(ns, (coarse, fine), datas, start, ctrl[a:b], n_pre, k)
+                # An extended settle ends later: its clock is set back to the hand-over time, so that the field
+                # table (indexed by time) starts the pulse on the same step; nothing else reads the time.
+                start[extra[a:b] > 0, 0] = offset * dt
+                for i, mx in enumerate(crush):
+                    cfg_i = replace(ns.config, activation=asets[a + i])
+                    msg = settle_touch_error(cfg_i, float(mx)) if k > 1 else None
                     if msg:
                         errors[a + i] = msg
-                del st, sc
             n = nstep - offset
             st = np.empty((b - a, n, nstate))
             c = np.ascontiguousarray(np.broadcast_to(ctrl[a:b], (b - a, n, m.nu)))
             mjr.rollout([m] * (b - a), datas, start, c, nstep=n, state=st, sensordata=sens[a:b], skip_checks=True)
             del st
-    return Rollout(sens, time.perf_counter() - t0, offset, errors)
+    return Rollout(sens, time.perf_counter() - t0, offset, errors, extra)
 
 
 def to_run(ns: NativeSled, aset: ActivationSet, sens: np.ndarray, wall_s: float = 0.0, *, offset: int = 0,
-           error: str | None = None):
+           error: str | None = None, settle_extra: float = 0.0):
     """A kth.sled.SledRun from one case's rollout sensordata (the channels kth.sled.run records).
 
-    ``sens`` row i is the state at step ``offset + i`` (Rollout.offset); ``error``: the case's Rollout.errors entry.
+    ``sens`` row i is the state at step ``offset + i`` (Rollout.offset); ``error`` and ``settle_extra``: the case's
+    Rollout.errors entry and Rollout.settle_extra.
 
     ``momentum["restraint_impulse"]`` is NaN: the restraint force (a cfrc_ext sum) is not recorded by sensors, so
     the summary's momentum check is NaN for native runs.
@@ -693,7 +742,8 @@ def to_run(ns: NativeSled, aset: ActivationSet, sens: np.ndarray, wall_s: float 
     p[:, 0] += occ_mass * sled_v
     grav = occ_mass * np.array([0.0, 0.0, -9.81]) * (t - t[0])[:, None]
     imp = np.full((len(t), 3), np.nan)
-    return SledRun(cfg, t, ch, {"p": p, "restraint_impulse": imp, "gravity_impulse": grav}, wall_s, None)
+    return SledRun(cfg, t, ch, {"p": p, "restraint_impulse": imp, "gravity_impulse": grav}, wall_s, None,
+                   settle_extra_s=float(settle_extra))
 
 
 def run_cases(config, asets: Sequence[ActivationSet], *, nthread: int = 1, ns: NativeSled | None = None,
@@ -708,7 +758,7 @@ def run_cases(config, asets: Sequence[ActivationSet], *, nthread: int = 1, ns: N
     for k, aset in enumerate(asets):
         try:
             out.append(to_run(ns, aset, r.sens[k], r.wall / max(1, len(asets)), offset=r.offset,
-                              error=r.errors.get(k)))
+                              error=r.errors.get(k), settle_extra=r.settle_extra[k]))
         except SimulationError as e:
             out.append(e)
     return out

@@ -47,6 +47,18 @@ DRIFT_WINDOW = 0.040
 #: lateralis) and the slow hamstring sets by 84-132 N (biceps femoris alone; pectineus + gracilis + sartorius +
 #: semitendinosus), so 10 N lies an order of magnitude from both.
 DRIFT_FLAG_N = 10.0
+#: Step by which ``settle_max`` extends a settle that has not settled yet [s] [A]: a third of the slowest settling
+#: motion measured (biceps femoris alone swings the shank back for ~0.3 s until the foot meets the floor, then settles
+#: by ~0.6-0.8 s: README, Sweeps).
+SETTLE_EXTEND_S = 0.1
+#: The occupant counts as static when its kinetic energy (sled frame, whole occupant) has stayed below this over the
+#: last DRIFT_WINDOW [J] [A]: 10 mJ is a ~5 kg shank and foot moving at 6 cm/s, ~3 mm over the 50 ms recorded before
+#: the pulse. Measured (half model, doubled): settled sets keep a steady residual of 1e-5 to 1.6e-3 J (set 1: 0.4-0.7
+#: mJ at the 0.1 ms step, 1.5 mJ at 0.4 ms; the soft contacts' slow creep, which never ends), while biceps femoris
+#: alone swings its shank with 3 J at 0.25 s and 0.1 J at 0.5 s before settling below 4 mJ by 0.7 s. LS-DYNA's
+#: dynamic relaxation also stops on kinetic energy, as a ratio to its peak (DRTOL); a ratio does not separate these
+#: cases (the settled sets' residual is 2e-3 to 0.2 of their own small peaks).
+KE_STATIC_J = 1e-2
 #: Largest ``settle_timestep`` accepted [s]: the largest compared case by case with the reference settle (at the run's
 #: 1e-4 s) by scripts/sensitivity.py, whose changes stay inside one case's reproducibility (README). The numerical
 #: limits sit far above it for the rigid model: MuJoCo's soft contacts need timeconst >= 2 dt (seat and belt contacts
@@ -94,6 +106,11 @@ class SledConfig:
             so its steps can be coarser than the crash's (as LS-DYNA pre-loads a model by dynamic relaxation before
             the transient run): 4e-4 s runs a preset case ~1.7x faster. The last RECORD_BEFORE of the settle (the
             pre-load window and the filters' lead-in) and the crash run at ``model.timestep``.
+        settle_max: Longest settle [s] (None: the settle is ``settle`` long). While the occupant still moves (its
+            kinetic energy over the last DRIFT_WINDOW before the recorded window above KE_STATIC_J), the settle goes
+            on in SETTLE_EXTEND_S steps up to this, as LS-DYNA's dynamic relaxation runs until the model is static;
+            the extension comes before the recorded window, so the channels keep their time base. The run reports
+            the extension (SledRun.settle_extra_s).
     """
 
     preset: str = "nb0221"
@@ -105,6 +122,7 @@ class SledConfig:
     settle: float | None = None
     symmetric: bool = False
     settle_timestep: float | None = None
+    settle_max: float | None = None
 
     def __post_init__(self) -> None:
         if self.preset not in presets():
@@ -127,6 +145,10 @@ class SledConfig:
             if self.model.shells == "flex" and round(st / dt) > 1:
                 raise ConfigError("settle_timestep: flex shells need the run's timestep throughout (their explicit "
                                   "elasticity diverges within 4 ms at 4e-4 s); use shells = none or lumped")
+        if self.settle_max is not None:
+            sm_ = self.settle_max
+            if not (isinstance(sm_, (int, float)) and math.isfinite(sm_) and sm_ >= self.settle_s - 1e-12):
+                raise ConfigError(f"settle_max must be a finite number >= the settle ({self.settle_s:g} s), got {sm_!r}")
         aset = self.activation_set()  # validate muscle names and levels now
         if self.symmetric:
             if self.model.shells != "none":
@@ -192,7 +214,8 @@ class SledConfig:
             "parameter_set": self.model.parameter_set, "law": self.model.law, "shells": self.model.shells,
             "shell_segments": self.model.shell_segments, "lump_vasti": self.model.lump_vasti,
             "dynamics": self.model.dynamics, "timestep_s": self.model.timestep, "symmetric": self.symmetric,
-            "settle_timestep_s": self.settle_timestep_s, "mujoco": mujoco.__version__,
+            "settle_timestep_s": self.settle_timestep_s, "settle_max_s": self.settle_max,
+            "mujoco": mujoco.__version__,
         }
 
 
@@ -506,20 +529,36 @@ class SledRun:
     momentum: dict[str, np.ndarray]  # occupant momentum and restraint impulse bookkeeping (ground frame)
     wall_s: float = 0.0
     frames: dict[str, np.ndarray] | None = None  # state (t, qpos, qvel, act) every few steps, for playback
+    settle_extra_s: float = 0.0  # how much settle_max extended the settle [s]
 
 
 def settle_schedule(config: SledConfig, dt: float) -> tuple[int, int]:
-    """(k, n): the coarse settle's n steps of k x dt, covering the run's first n k steps of dt; (1, 0) if none.
+    """(k, n): the settle run ahead of the recorded window, n steps of k x dt covering the run's first n k steps of
+    dt; (1, 0) if the whole run is one loop (no settle_timestep, no settle_max).
 
-    The coarse steps end at or before the recorded window (RECORD_BEFORE before the pulse), so that every recorded
-    sample is dt apart.
+    The steps end at or before the recorded window (RECORD_BEFORE before the pulse), so that every recorded sample is
+    dt apart; settle_max extends this part only.
     """
-    k = round(config.settle_timestep_s / dt)
-    if k <= 1:
+    k = max(1, round(config.settle_timestep_s / dt))
+    if k == 1 and config.settle_max is None:
         return 1, 0
     n_settle = round(config.settle_s / dt)
     first = max(0, n_settle - round(RECORD_BEFORE / dt))
     return k, first // k
+
+
+def trend(t: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Least-squares slope of y (samples along axis 0) against t, per column."""
+    tc = np.asarray(t, dtype=float) - np.mean(t)
+    yc = np.asarray(y, dtype=float)
+    return tc @ (yc - yc.mean(axis=0)) / (tc @ tc)
+
+
+def still_moving(kinetic_J: np.ndarray, config: SledConfig) -> bool:
+    """Whether the occupant's kinetic energy over the last DRIFT_WINDOW (the model's, samples along the last axis)
+    reached KE_STATIC_J; a half model's is doubled, the whole occupant's."""
+    scale = 2.0 if config.symmetric else 1.0
+    return bool(scale * np.max(kinetic_J) > KE_STATIC_J)
 
 
 def coarse_settle_model(model: mujoco.MjModel, bolsters: list[foam.Bolster], dt: float) -> None:
@@ -615,27 +654,51 @@ def run(sm: SledModel, *, record_frames: int = 0, progress: Callable[[float], No
     vel6 = np.zeros(6)
     # The sled-frame field at every step's midpoint, evaluated once (kth.pulse.apply_sled_frame's midpoint rule).
     field = _field(sm, (np.arange(n_total + 1) + 0.5) * dt)
-    # The coarse settle (settle_timestep), on the shared model with its timestep and plate masses restored after.
-    k, n_coarse = settle_schedule(cfg, dt)
-    if n_coarse:
-        dtc = k * dt
-        field_c = _field(sm, (np.arange(n_coarse) + 0.5) * dtc)
+    # The settle ahead of the recorded window when it is coarse (settle_timestep) or may be extended (settle_max), on
+    # the shared model with its timestep and plate masses restored after. The pulse has not started: gravity only.
+    k, n_pre = settle_schedule(cfg, dt)
+    extra = 0.0
+    if n_pre:
+        dtp = k * dt
+        g0 = _field(sm, np.zeros(1))[0]
+        nwin = max(2, round(DRIFT_WINDOW / dtp))
+        recent = np.zeros(nwin)  # kinetic energy of the last nwin steps (a ring)
+        count = 0
         saved = (float(m.opt.timestep), m.dof_armature.copy())
         max_crush = 0.0
-        try:
-            coarse_settle_model(m, sm.bolsters.bolsters, dtc)
-            for j in range(n_coarse):
-                sm.apply(data, field_c[j])
+
+        def advance(n: int) -> None:
+            nonlocal max_crush, count
+            for j in range(n):
+                sm.apply(data, g0)
                 mujoco.mj_step(m, data)
+                if cfg.settle_max is not None:
+                    mujoco.mj_energyVel(m, data)
+                    recent[count % nwin] = data.energy[1]
+                count += 1
                 max_crush = max(max_crush, float(np.abs(data.qpos[b_qpos]).max(initial=0.0)))
                 if j % 200 == 0:
-                    check_health(data, f"sled {cfg.preset} {cfg.activation_set().name} (coarse settle)")
+                    check_health(data, f"sled {cfg.preset} {cfg.activation_set().name} (settle)")
+
+        try:
+            if k > 1:
+                coarse_settle_model(m, sm.bolsters.bolsters, dtp)
+            advance(n_pre)
         finally:
             m.opt.timestep, m.dof_armature[:] = saved
-        err = settle_touch_error(cfg, max_crush)
+        err = settle_touch_error(cfg, max_crush) if k > 1 else None
         if err:
             raise SimulationError(err)
-    for step in range(k * n_coarse, n_total + 1):
+        # Extensions run at dt with the real plates: a knee may reach its bolster while the occupant settles.
+        nwin = max(2, round(DRIFT_WINDOW / dt))
+        moving = cfg.settle_max is not None and still_moving(recent[:min(count, len(recent))], cfg)
+        recent, count = np.zeros(nwin), 0
+        n_ext = max(1, round(SETTLE_EXTEND_S / dt))
+        while moving and cfg.settle_s + extra + n_ext * dt <= cfg.settle_max + 1e-9:
+            advance(n_ext)
+            extra += n_ext * dt
+            moving = still_moving(recent, cfg)
+    for step in range(k * n_pre, n_total + 1):
         sm.apply(data, field[step])
         if step >= first:
             # The foam force written for this step and the crush it came from: the state at the step's start, the
@@ -704,4 +767,5 @@ def run(sm: SledModel, *, record_frames: int = 0, progress: Callable[[float], No
     check_health(data, f"sled {cfg.preset} {cfg.activation_set().name}")
     wall = time.perf_counter() - t_wall
     fr = {k: np.array(v) for k, v in frames.items()} if frames is not None else None
-    return SledRun(cfg, t_rec, ch, {"p": p_occ, "restraint_impulse": imp, "gravity_impulse": grav_imp}, wall, fr)
+    return SledRun(cfg, t_rec, ch, {"p": p_occ, "restraint_impulse": imp, "gravity_impulse": grav_imp}, wall, fr,
+                   settle_extra_s=extra)

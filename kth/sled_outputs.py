@@ -16,7 +16,7 @@ import numpy as np  # noqa: E402
 from kth import criteria, isomme, j211  # noqa: E402
 from kth.anatomy import SIDES  # noqa: E402
 from kth.report import write_csv  # noqa: E402
-from kth.sled import DRIFT_WINDOW, PRELOAD_WINDOW, SledRun  # noqa: E402
+from kth.sled import DRIFT_WINDOW, PRELOAD_WINDOW, SledRun, trend  # noqa: E402
 
 SECTIONS = ("neck", "mid")
 #: Section properties used for beam-theory stress at each cut (kth/data/criteria.toml).
@@ -50,8 +50,8 @@ def summarize(run: SledRun, ch: Mapping[str, np.ndarray]) -> dict:
     out["preload_neck_N"] = {s: float(np.mean(ch[f"femur_{s}_neck_axial_N"][pre])) for s in SIDES}
     # Has the occupant settled? The pre-load's trend over the last DRIFT_WINDOW (N/s; ~0 when settled).
     win = (t >= -DRIFT_WINDOW) & (t < 0)
-    out["preload_drift_N_per_s"] = {s: float(np.polyfit(t[win], ch[f"femur_{s}_mid_axial_N"][win], 1)[0])
-                                    for s in SIDES}
+    out["preload_drift_N_per_s"] = {s: float(trend(t[win], ch[f"femur_{s}_mid_axial_N"][win])) for s in SIDES}
+    out["settle_extra_s"] = run.settle_extra_s  # how much settle_max extended the settle
     peaks, tpeak, stress_peak = {}, {}, {}
     fracture = None
     limit = criteria.ultimate_stress("femur")

@@ -36,7 +36,7 @@ GRID_AXES: dict[str, str] = {
     "parameter_set": "parameter_set", "law": "law", "shells": "shells",
 }
 _SWEEP_KEYS = {"name", "preset", "duration", "settle", "timestep", "shell_segments", "lump_vasti", "dynamics",
-               "symmetric", "settle_timestep"}
+               "symmetric", "settle_timestep", "settle_max"}
 _ACTIVATION_KEYS = {"sets", "subsets", "levels", "sides"}
 #: Per-case files under the output folder.
 RESULTS_DIR, CHANNELS_DIR, FAILED_DIR = "results", "channels", "failed"
@@ -81,6 +81,7 @@ class Case:
     pulse_fall_s: float | None = None
     symmetric: bool = False  # the right half of the symmetric test (kth.symmetry)
     settle_timestep: float | None = None  # the coarse settle's step (kth.sled.SledConfig.settle_timestep)
+    settle_max: float | None = None  # the longest settle (kth.sled.SledConfig.settle_max)
 
     def _fields(self) -> dict:
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
@@ -92,8 +93,9 @@ class Case:
         d["levels"] = [list(x) for x in self.levels]
         if not d["symmetric"]:
             del d["symmetric"]  # full-model cases keep the ids they had before the half model existed
-        if d["settle_timestep"] is None:
-            del d["settle_timestep"]  # as do cases without a coarse settle
+        for k in ("settle_timestep", "settle_max"):
+            if d[k] is None:
+                del d[k]  # as do cases without a coarse or extensible settle
         return d
 
     @functools.cached_property
@@ -136,7 +138,7 @@ class Case:
                           timestep=self.timestep)
         return SledConfig(preset=self.preset, activation=self.activation_set(), pulse=self.pulse(), gap=self.gap_m,
                           model=mo, duration=self.duration_s, settle=self.settle_s, symmetric=self.symmetric,
-                          settle_timestep=self.settle_timestep)
+                          settle_timestep=self.settle_timestep, settle_max=self.settle_max)
 
     def row(self) -> dict:
         """The case's columns of the results table (every swept parameter and the per-muscle levels)."""
@@ -288,6 +290,8 @@ def parse_sweep(text: str, *, name: str = "sweep") -> Sweep:
                                       # shells "none", the same activation on both legs)
         settle_timestep = 4e-4        # s, the settle's step up to the recorded window (default: timestep;
                                       # ~1.7x faster; rigid shells; kth.sled.SledConfig.settle_timestep)
+        settle_max = 1.0              # s, extend the settle of cases still settling up to this (default: none;
+                                      # kth.sled.SledConfig.settle_max)
 
         [activation]
         sets = ["passive", "set1", ["recfem", "bflh"], "recfem_r:0.5,vaslat"]
@@ -351,10 +355,16 @@ def parse_sweep(text: str, *, name: str = "sweep") -> Sweep:
         if settle_dt > MAX_SETTLE_TIMESTEP * (1 + 1e-9) or ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
             raise ConfigError(f"sweep.settle_timestep must be an integer multiple of sweep.timestep ({timestep:g} s) "
                               f"up to {MAX_SETTLE_TIMESTEP:g} s, got {settle_dt!r}")
+    settle_s = _number(sw.get("settle", pr["settle_s"]), "sweep.settle")
+    settle_max = sw.get("settle_max")
+    if settle_max is not None:
+        settle_max = _number(settle_max, "sweep.settle_max")
+        if settle_max < settle_s:
+            raise ConfigError(f"sweep.settle_max ({settle_max:g} s) must be >= the settle ({settle_s:g} s)")
     base = {"preset": preset,
             "duration_s": _number(sw.get("duration", pr["duration_s"]), "sweep.duration"),
-            "settle_s": _number(sw.get("settle", pr["settle_s"]), "sweep.settle"),
-            "timestep": timestep, "shell_segments": segs, **flags, "settle_timestep": settle_dt}
+            "settle_s": settle_s, "timestep": timestep, "shell_segments": segs, **flags,
+            "settle_timestep": settle_dt, "settle_max": settle_max}
     sweep_name = sw.get("name", name)
     if not isinstance(sweep_name, str) or not sweep_name:
         raise ConfigError(f"sweep.name must be a non-empty string, got {sweep_name!r}")
@@ -545,6 +555,7 @@ def _summary_row(summary: dict) -> dict:
         r[f"euro_ncap_above_lower_{s}"] = inj["euro_ncap_above_lower_limit"]
     r["preload_N"] = 0.5 * (r["preload_r_N"] + r["preload_l_N"])
     r["preload_drift_N_per_s"] = max((r[f"preload_drift_{s}_N_per_s"] for s in SIDES), key=abs)
+    r["settle_extra_s"] = summary["settle_extra_s"]
     r["peak_mid_N"] = max(r["peak_r_mid_N"], r["peak_l_mid_N"])
     r["peak_N"] = max(r[f"peak_{s}_{c}_N"] for s in SIDES for c in ("neck", "mid"))
     r["kuppa_ais2"] = max(r["kuppa_ais2_r"], r["kuppa_ais2_l"])
@@ -613,7 +624,8 @@ def results_schema():
     cols += [("preset", s), ("parameter_set", s), ("law", s), ("shells", s), ("shell_segments", i64),
              ("lump_vasti", b), ("dynamics", b), ("timestep", f64), ("duration_s", f64), ("settle_s", f64),
              ("gap_m", f64), ("pulse_shape", s), ("delta_v_mps", f64), ("pulse_duration_s", f64),
-             ("pulse_rise_s", f64), ("pulse_fall_s", f64), ("symmetric", b), ("settle_timestep", f64)]
+             ("pulse_rise_s", f64), ("pulse_fall_s", f64), ("symmetric", b), ("settle_timestep", f64),
+             ("settle_max", f64), ("settle_extra_s", f64)]
     for sd in SIDES:
         cols += [(f"preload_{sd}_N", f64), (f"preload_neck_{sd}_N", f64), (f"preload_drift_{sd}_N_per_s", f64)]
         for c in ("neck", "mid"):
@@ -939,7 +951,8 @@ def _process_rollout(b: _RolloutBatch) -> list[dict]:
         row["model_cached"] = b.cached
         row["build_s"] = b.build_s if k == 0 else 0.0
         try:
-            run = native.to_run(b.ns, b.asets[k], r.sens[k], share, offset=r.offset, error=r.errors.get(k))
+            run = native.to_run(b.ns, b.asets[k], r.sens[k], share, offset=r.offset, error=r.errors.get(k),
+                                settle_extra=r.settle_extra[k])
             ch = sled_outputs.filtered_channels(run)
             summary = sled_outputs.summarize(run, ch)
             row.update(_summary_row(summary))

@@ -144,3 +144,87 @@ def test_preload_drift_is_the_trend_before_the_pulse():
     flagged = sweep_report.unsettled([{**row, "label": "ramp"}, {**row, "preload_drift_N_per_s": 200.0},
                                       {**row, "preload_drift_N_per_s": None}])
     assert [r["preload_drift_N_per_s"] for r in flagged] == [pytest.approx(2500.0)]  # 8 N over 40 ms is settled
+
+
+HALF = {"model": RIGID, "symmetric": True}
+
+
+def test_settle_max_validation():
+    with pytest.raises(ConfigError, match="settle_max"):
+        sled.SledConfig(model=RIGID, settle=0.3, settle_max=0.2)
+    with pytest.raises(ConfigError, match="settle_max"):
+        sled.SledConfig(model=RIGID, settle_max=float("inf"))
+
+
+@pytest.fixture(scope="module")
+def hamstring_runs():
+    """Biceps femoris alone on the half model (its shank swings back for ~0.3 s): the preset's fixed 0.3 s settle,
+    settle_max 1.0 s, and a fixed 1.0 s settle (the static reference), on both paths where available."""
+    out = {}
+    for name, kw in (("fixed", {}), ("max", {"settle_max": 1.0}), ("long", {"settle": 1.0})):
+        cfg = sled.SledConfig(activation=["bflh"], settle_timestep=4e-4, **HALF, **kw)
+        out[name] = (sled.run(sled.build(cfg)),
+                     native.run_cases(cfg, [cfg.activation_set()])[0] if native.available() else None)
+    return out
+
+
+def test_settle_max_runs_until_the_occupant_is_static(hamstring_runs):
+    ext, long = (_summary(hamstring_runs[k][0]) for k in ("max", "long"))
+    run = hamstring_runs["max"][0]
+    assert 0.2 <= run.settle_extra_s <= 0.7 and ext["settle_extra_s"] == run.settle_extra_s
+    assert hamstring_runs["fixed"][0].settle_extra_s == 0.0
+    # static: no pre-load trend left, and the pre-load of a settle long enough by construction
+    assert abs(ext["preload_drift_N_per_s"]["r"]) * sled.DRIFT_WINDOW < sled.DRIFT_FLAG_N
+    assert abs(ext["preload_N"]["r"] - long["preload_N"]["r"]) < 5.0
+    # the recorded window keeps its time base
+    np.testing.assert_array_equal(hamstring_runs["max"][0].t, hamstring_runs["fixed"][0].t)
+
+
+@pytest.mark.skipif(not native.available(), reason="no C compiler for the native path")
+def test_native_settle_max_matches_the_default_path(hamstring_runs):
+    ref, nat = hamstring_runs["max"]
+    assert nat.settle_extra_s == pytest.approx(ref.settle_extra_s)
+    for k in ("femur_r_mid_axial_N", "femur_l_neck_axial_N", "bolster_r_N"):
+        a, b = nat.channels[k], ref.channels[k]
+        assert np.sqrt(np.mean((a - b) ** 2)) < 0.01 * np.abs(b).max(), k
+
+
+@pytest.mark.skipif(not native.available(), reason="no C compiler for the native path")
+def test_native_settle_max_in_a_batch_extends_only_the_moving_cases(hamstring_runs):
+    cfg = sled.SledConfig(activation="set1", settle_timestep=4e-4, settle_max=1.0, **HALF)
+    valid = tuple(sled._model_muscles(cfg.model))
+    from kth.activation_sets import activation_set
+
+    sets = [activation_set(s, valid=valid) for s in ("set1", ["bflh"], "passive", ["bflh"])]
+    runs = native.run_cases(cfg, sets, nthread=2, chunk=3)  # two rollout chunks, mixed cases in each
+    assert [r.settle_extra_s > 0 for r in runs] == [False, True, False, True]
+    single = hamstring_runs["max"][1]
+    for r in (runs[1], runs[3]):
+        assert r.settle_extra_s == pytest.approx(single.settle_extra_s)
+        np.testing.assert_allclose(r.channels["femur_r_mid_axial_N"], single.channels["femur_r_mid_axial_N"],
+                                   rtol=1e-4)
+
+
+def test_settle_max_leaves_a_static_case_unchanged():
+    for st in (None, 4e-4):
+        plain = sled.SledConfig(activation="set1", settle_timestep=st, **HALF)
+        capped = sled.SledConfig(activation="set1", settle_timestep=st, settle_max=1.0, **HALF)
+        a, b = sled.run(sled.build(plain)), sled.run(sled.build(capped))
+        assert b.settle_extra_s == 0.0
+        np.testing.assert_array_equal(a.channels["femur_l_mid_axial_N"], b.channels["femur_l_mid_axial_N"])
+        if native.available():
+            (na,) = native.run_cases(plain, [plain.activation_set()])
+            (nb,) = native.run_cases(capped, [capped.activation_set()])
+            # the same up to the solver's warm start, which a rollout split at the hand-over does not carry
+            np.testing.assert_allclose(na.channels["femur_r_mid_axial_N"], nb.channels["femur_r_mid_axial_N"],
+                                       rtol=1e-4)
+
+
+def test_sweep_settle_max():
+    base = '[sweep]\nduration = 0.02\n[activation]\nsets = ["set1"]\n[grid]\nshells = ["none"]\n'
+    plain = next(sweep.parse_sweep(base).cases())
+    capped = next(sweep.parse_sweep(base.replace("duration = 0.02", "duration = 0.02\nsettle_max = 1.0")).cases())
+    assert "settle_max" not in plain.physics() and capped.id != plain.id
+    assert capped.config().settle_max == 1.0
+    with pytest.raises(ConfigError, match="sweep.settle_max"):
+        sweep.parse_sweep(base.replace("duration = 0.02", "duration = 0.02\nsettle_max = 0.1"))
