@@ -595,6 +595,55 @@ def _restraint_force(sm: SledModel, data: mujoco.MjData) -> np.ndarray:
     return data.cfrc_ext[sm.occupant_bodies, 3:].sum(axis=0)
 
 
+def _settle_ahead(sm: SledModel, data: mujoco.MjData, k: int, n: int, b_qpos: np.ndarray) -> float:
+    """kth.sled.run's settle ahead of the recorded window: n steps of k dt (the coarse settle when k > 1, on the shared
+    model with its timestep and plate masses restored after), then, under settle_max, SETTLE_EXTEND_S more at a time at
+    dt with the real plates (a knee may reach its bolster while the occupant settles) while the occupant still moves.
+    The pulse has not started: gravity only. Returns the extension [s].
+
+    Raises:
+        SimulationError: a knee crushed its bolster during the coarse steps (settle_touch_error), or the run diverged.
+    """
+    cfg, m = sm.config, sm.model
+    dt = float(m.opt.timestep)
+    g0 = _field(sm, np.zeros(1))[0]
+    recent: list[float] = []  # the occupant's kinetic energy, last DRIFT_WINDOW of steps
+    max_crush = 0.0
+
+    def advance(steps: int, h: float) -> None:
+        nonlocal max_crush
+        nwin = max(2, round(DRIFT_WINDOW / h))
+        for j in range(steps):
+            sm.apply(data, g0)
+            mujoco.mj_step(m, data)
+            if cfg.settle_max is not None:
+                mujoco.mj_energyVel(m, data)
+                recent.append(float(data.energy[1]))
+                del recent[:-nwin]
+            max_crush = max(max_crush, float(np.abs(data.qpos[b_qpos]).max(initial=0.0)))
+            if j % 200 == 0:
+                check_health(data, f"sled {cfg.preset} {cfg.activation_set().name} (settle)")
+
+    saved = (dt, m.dof_armature.copy())
+    try:
+        if k > 1:
+            coarse_settle_model(m, sm.bolsters.bolsters, k * dt)
+        advance(n, k * dt)
+    finally:
+        m.opt.timestep, m.dof_armature[:] = saved
+    err = settle_touch_error(cfg, max_crush) if k > 1 else None
+    if err:
+        raise SimulationError(err)
+    extra = 0.0
+    n_ext = max(1, round(SETTLE_EXTEND_S / dt))
+    while (cfg.settle_max is not None and still_moving(np.array(recent), cfg)
+           and cfg.settle_s + extra + n_ext * dt <= cfg.settle_max + 1e-9):
+        recent.clear()
+        advance(n_ext, dt)
+        extra += n_ext * dt
+    return extra
+
+
 def run(sm: SledModel, *, record_frames: int = 0, progress: Callable[[float], None] | None = None) -> SledRun:
     """Settle, then crash. Raises :class:`kth.errors.SimulationError` if the run diverges.
 
@@ -654,50 +703,9 @@ def run(sm: SledModel, *, record_frames: int = 0, progress: Callable[[float], No
     vel6 = np.zeros(6)
     # The sled-frame field at every step's midpoint, evaluated once (kth.pulse.apply_sled_frame's midpoint rule).
     field = _field(sm, (np.arange(n_total + 1) + 0.5) * dt)
-    # The settle ahead of the recorded window when it is coarse (settle_timestep) or may be extended (settle_max), on
-    # the shared model with its timestep and plate masses restored after. The pulse has not started: gravity only.
+    # The settle ahead of the recorded window when it is coarse (settle_timestep) or may be extended (settle_max).
     k, n_pre = settle_schedule(cfg, dt)
-    extra = 0.0
-    if n_pre:
-        dtp = k * dt
-        g0 = _field(sm, np.zeros(1))[0]
-        nwin = max(2, round(DRIFT_WINDOW / dtp))
-        recent = np.zeros(nwin)  # kinetic energy of the last nwin steps (a ring)
-        count = 0
-        saved = (float(m.opt.timestep), m.dof_armature.copy())
-        max_crush = 0.0
-
-        def advance(n: int) -> None:
-            nonlocal max_crush, count
-            for j in range(n):
-                sm.apply(data, g0)
-                mujoco.mj_step(m, data)
-                if cfg.settle_max is not None:
-                    mujoco.mj_energyVel(m, data)
-                    recent[count % nwin] = data.energy[1]
-                count += 1
-                max_crush = max(max_crush, float(np.abs(data.qpos[b_qpos]).max(initial=0.0)))
-                if j % 200 == 0:
-                    check_health(data, f"sled {cfg.preset} {cfg.activation_set().name} (settle)")
-
-        try:
-            if k > 1:
-                coarse_settle_model(m, sm.bolsters.bolsters, dtp)
-            advance(n_pre)
-        finally:
-            m.opt.timestep, m.dof_armature[:] = saved
-        err = settle_touch_error(cfg, max_crush) if k > 1 else None
-        if err:
-            raise SimulationError(err)
-        # Extensions run at dt with the real plates: a knee may reach its bolster while the occupant settles.
-        nwin = max(2, round(DRIFT_WINDOW / dt))
-        moving = cfg.settle_max is not None and still_moving(recent[:min(count, len(recent))], cfg)
-        recent, count = np.zeros(nwin), 0
-        n_ext = max(1, round(SETTLE_EXTEND_S / dt))
-        while moving and cfg.settle_s + extra + n_ext * dt <= cfg.settle_max + 1e-9:
-            advance(n_ext)
-            extra += n_ext * dt
-            moving = still_moving(recent, cfg)
+    extra = _settle_ahead(sm, data, k, n_pre, b_qpos) if n_pre else 0.0
     for step in range(k * n_pre, n_total + 1):
         sm.apply(data, field[step])
         if step >= first:
