@@ -228,3 +228,14 @@ def test_sweep_settle_max():
     assert capped.config().settle_max == 1.0
     with pytest.raises(ConfigError, match="sweep.settle_max"):
         sweep.parse_sweep(base.replace("duration = 0.02", "duration = 0.02\nsettle_max = 0.1"))
+
+
+@pytest.mark.skipif(not native.available(), reason="no C compiler for the native path")
+def test_sweep_records_the_settle_extension(tmp_path):
+    text = ('[sweep]\nsymmetric = true\nsettle_timestep = 4e-4\nsettle_max = 1.0\nduration = 0.02\n'
+            '[activation]\nsets = ["set1", ["bflh"]]\n[grid]\nshells = ["none"]\n')
+    st = sweep.run_sweep(sweep.parse_sweep(text), tmp_path, backend="rollout", workers=1, progress=False)
+    assert (st.total, st.ok) == (2, 2)
+    rows = {r["label"]: r for r in sweep.read_results(tmp_path).to_pylist()}
+    assert rows["set1"]["settle_extra_s"] == 0.0 and rows["bflh"]["settle_extra_s"] > 0.2
+    assert rows["bflh"]["settle_max"] == 1.0 and rows["bflh"]["preload_drift_N_per_s"] is not None
