@@ -120,6 +120,14 @@ class MuscleDriver:
             u[idx] = float(curve(t))
         return u
 
+    def get_state(self) -> tuple:
+        """The driver's own state (activation and its clock), for ``set_state``."""
+        return self._act.copy(), self._t_last
+
+    def set_state(self, state: tuple) -> None:
+        """Return to a state from ``get_state``."""
+        self._act, self._t_last = state[0].copy(), state[1]
+
     def activation(self) -> np.ndarray:
         """Current activation of each element (thesis law; the native law keeps it in ``data.act``)."""
         return self._act.copy()

@@ -469,6 +469,15 @@ class BolsterDriver:
                               f"(plate {b.plate_mass} kg on {b.law.unload_stiffness:.3g} N/m); lower the timestep "
                               "or raise plate_mass.")
 
+    def get_state(self) -> dict[str, float]:
+        """Each bolster's largest crush so far, for ``set_state``."""
+        return {k: v.max_deflection for k, v in self.states.items()}
+
+    def set_state(self, state: dict[str, float]) -> None:
+        """Return to a state from ``get_state``."""
+        for k, v in state.items():
+            self.states[k].max_deflection = v
+
     def reset(self) -> None:
         """Forget all crush history (new foam)."""
         for s in self.states.values():

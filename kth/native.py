@@ -550,44 +550,56 @@ class Rollout(NamedTuple):
 
 def _settle_ahead(ns: NativeSled, models: tuple[mujoco.MjModel, mujoco.MjModel], datas: list, start: np.ndarray,
                   ctrl: np.ndarray, n: int, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Run the cases' settle ahead of the recorded window, n steps of k dt on models[0], then extend it at dt on
-    models[1] while settle_max allows and a case still moves (kth.sled.still_moving). Both models are unarmed copies
-    (no field: the pulse has not started); models[0] is the coarse one when k > 1. ``ctrl``: (ncase, 1, nu).
+    """Run the cases' settle ahead of the recorded window as kth.sled.run does (kth.sled._settle_ahead): n steps of
+    k dt on models[0], then, under settle_max, SETTLE_EXTEND_S more at a time while a case still moves
+    (kth.sled.still_moving), at k dt on models[0] until a knee crushes its plate in an extension, which that case then
+    takes again, and the rest, at dt on models[1]. Both models are unarmed copies (no field: the pulse has not
+    started); models[0] is the coarse one when k > 1. ``ctrl``: (ncase, 1, nu) constant controls.
 
-    Returns (final states, largest plate crush per case during the k dt steps, settle extension per case [s]).
+    Returns (final states, largest plate crush per case during the first n steps, settle extension per case [s]).
     """
     from mujoco import rollout as mjr
 
-    from kth.sled import DRIFT_WINDOW, SETTLE_EXTEND_S, still_moving
+    from kth.sled import DRIFT_WINDOW, SETTLE_EXTEND_S, SETTLE_TOUCH_CRUSH, still_moving
 
     cfg = ns.config
     dt = ns.model.opt.timestep
     crush = [ns.sensor[f"{b.name}_crush_pos"][0] for b in ns.base.bolsters.bolsters]
     ke = ns.sensor["kth_kinetic_energy"][0]
-    states = start.copy()
-    max_crush = np.zeros(len(states))
-    extra = np.zeros(len(states))
-    todo, model, nsteps, step, extending = np.arange(len(states)), models[0], n, k * dt, False
-    while todo.size:
+
+    def run(idx: np.ndarray, h: int, nsteps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """nsteps steps of h dt for cases idx: (end states, plate crush, whether still moving)."""
         for d in datas:  # no applied force carries over from a previous crash phase on these datas
             d.xfrc_applied[:] = 0.0
-        st = np.empty((todo.size, nsteps, states.shape[1]))
-        sc = np.empty((todo.size, nsteps, ns.model.nsensordata))
-        c = np.ascontiguousarray(np.broadcast_to(ctrl[todo], (todo.size, nsteps, ns.model.nu)))
-        mjr.rollout([model] * todo.size, datas, np.ascontiguousarray(states[todo]), c, nstep=nsteps, state=st,
-                    sensordata=sc, skip_checks=True)
-        states[todo] = st[:, -1]
-        if extending:
-            extra[todo] += nsteps * step
-        else:
-            max_crush[todo] = np.abs(sc[:, :, crush]).max(axis=(1, 2), initial=0.0)
-        if cfg.settle_max is None:
+        st = np.empty((idx.size, nsteps, states.shape[1]))
+        sc = np.empty((idx.size, nsteps, ns.model.nsensordata))
+        c = np.ascontiguousarray(np.broadcast_to(ctrl[idx], (idx.size, nsteps, ns.model.nu)))
+        mjr.rollout([models[0] if h > 1 else models[1]] * idx.size, datas, np.ascontiguousarray(states[idx]), c,
+                    nstep=nsteps, state=st, sensordata=sc, skip_checks=True)
+        nwin = max(2, round(DRIFT_WINDOW / (h * dt)))
+        moving = np.array([still_moving(sc[i, -nwin:, ke], cfg) for i in range(idx.size)], dtype=bool)
+        return st[:, -1], np.abs(sc[:, :, crush]).max(axis=(1, 2), initial=0.0), moving
+
+    states = start.copy()
+    everyone = np.arange(len(states))
+    states[:], max_crush, moving = run(everyone, k, n)
+    extra = np.zeros(len(states))
+    step = np.full(len(states), k)  # each case's extension step, in dt
+    while cfg.settle_max is not None:
+        n_ext = np.maximum(1, np.round(SETTLE_EXTEND_S / (step * dt))).astype(int)
+        todo = moving & (cfg.settle_s + extra + n_ext * step * dt <= cfg.settle_max + 1e-9)
+        if not todo.any():
             break
-        nwin = max(2, round(DRIFT_WINDOW / step))
-        moving = np.array([still_moving(sc[i, -nwin:, ke], cfg) for i in range(todo.size)], dtype=bool)
-        model, step, extending = models[1], dt, True
-        nsteps = max(1, round(SETTLE_EXTEND_S / dt))
-        todo = todo[moving & (cfg.settle_s + extra[todo] + nsteps * dt <= cfg.settle_max + 1e-9)]
+        for h in np.unique(step[todo]):
+            idx = everyone[todo & (step == h)]
+            end, touch, still = run(idx, int(h), int(n_ext[idx[0]]))
+            ok = (touch <= SETTLE_TOUCH_CRUSH) | (h == 1)
+            # A knee reached its plate at the coarse step: that extension again (from the unchanged state), and the
+            # rest, at dt with the real plates.
+            step[idx[~ok]] = 1
+            done = idx[ok]
+            states[done], moving[done] = end[ok], still[ok]
+            extra[done] += n_ext[done] * h * dt
     return states, max_crush, extra
 
 

@@ -109,8 +109,10 @@ class SledConfig:
         settle_max: Longest settle [s] (None: the settle is ``settle`` long). While the occupant still moves (its
             kinetic energy over the last DRIFT_WINDOW before the recorded window above KE_STATIC_J), the settle goes
             on in SETTLE_EXTEND_S steps up to this, as LS-DYNA's dynamic relaxation runs until the model is static;
-            the extension comes before the recorded window, so the channels keep their time base. The run reports
-            the extension (SledRun.settle_extra_s).
+            the extension comes before the recorded window, so the channels keep their time base. Extensions take
+            the settle's step (``settle_timestep``); one in which a knee reaches its plate is taken again at
+            ``model.timestep`` with the real plates, and so are the rest. The run reports the extension
+            (SledRun.settle_extra_s).
     """
 
     preset: str = "nb0221"
@@ -597,50 +599,67 @@ def _restraint_force(sm: SledModel, data: mujoco.MjData) -> np.ndarray:
 
 def _settle_ahead(sm: SledModel, data: mujoco.MjData, k: int, n: int, b_qpos: np.ndarray) -> float:
     """kth.sled.run's settle ahead of the recorded window: n steps of k dt (the coarse settle when k > 1, on the shared
-    model with its timestep and plate masses restored after), then, under settle_max, SETTLE_EXTEND_S more at a time at
-    dt with the real plates (a knee may reach its bolster while the occupant settles) while the occupant still moves.
-    The pulse has not started: gravity only. Returns the extension [s].
+    model with its timestep and plate masses restored after), then, under settle_max, SETTLE_EXTEND_S more at a time
+    while the occupant still moves. Extensions take the coarse step too; one in which a knee crushes its plate is
+    taken again from its start at dt with the real plates, and so are the rest. The pulse has not started: gravity
+    only. Returns the extension [s].
 
     Raises:
-        SimulationError: a knee crushed its bolster during the coarse steps (settle_touch_error), or the run diverged.
+        SimulationError: a knee crushed its bolster during the first n coarse steps (settle_touch_error), or the run
+            diverged.
     """
     cfg, m = sm.config, sm.model
     dt = float(m.opt.timestep)
     g0 = _field(sm, np.zeros(1))[0]
     recent: list[float] = []  # the occupant's kinetic energy, last DRIFT_WINDOW of steps
-    max_crush = 0.0
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    snap = np.empty(mujoco.mj_stateSize(m, spec))
 
-    def advance(steps: int, h: float) -> None:
-        nonlocal max_crush
-        nwin = max(2, round(DRIFT_WINDOW / h))
-        for j in range(steps):
-            sm.apply(data, g0)
-            mujoco.mj_step(m, data)
-            if cfg.settle_max is not None:
-                mujoco.mj_energyVel(m, data)
-                recent.append(float(data.energy[1]))
-                del recent[:-nwin]
-            max_crush = max(max_crush, float(np.abs(data.qpos[b_qpos]).max(initial=0.0)))
-            if j % 200 == 0:
-                check_health(data, f"sled {cfg.preset} {cfg.activation_set().name} (settle)")
+    def advance(steps: int, h: int) -> float:
+        """steps steps of h dt (re-massed plates if h > 1); returns the largest plate crush."""
+        nwin = max(2, round(DRIFT_WINDOW / (h * dt)))
+        crush = 0.0
+        saved = m.dof_armature.copy()
+        try:
+            if h > 1:
+                coarse_settle_model(m, sm.bolsters.bolsters, h * dt)
+            for j in range(steps):
+                sm.apply(data, g0)
+                mujoco.mj_step(m, data)
+                if cfg.settle_max is not None:
+                    mujoco.mj_energyVel(m, data)
+                    recent.append(float(data.energy[1]))
+                    del recent[:-nwin]
+                crush = max(crush, float(np.abs(data.qpos[b_qpos]).max(initial=0.0)))
+                if j % 200 == 0:
+                    check_health(data, f"sled {cfg.preset} {cfg.activation_set().name} (settle)")
+        finally:
+            m.opt.timestep, m.dof_armature[:] = dt, saved
+        return crush
 
-    saved = (dt, m.dof_armature.copy())
-    try:
-        if k > 1:
-            coarse_settle_model(m, sm.bolsters.bolsters, k * dt)
-        advance(n, k * dt)
-    finally:
-        m.opt.timestep, m.dof_armature[:] = saved
-    err = settle_touch_error(cfg, max_crush) if k > 1 else None
+    crush = advance(n, k)
+    err = settle_touch_error(cfg, crush) if k > 1 else None
     if err:
         raise SimulationError(err)
-    extra = 0.0
-    n_ext = max(1, round(SETTLE_EXTEND_S / dt))
-    while (cfg.settle_max is not None and still_moving(np.array(recent), cfg)
-           and cfg.settle_s + extra + n_ext * dt <= cfg.settle_max + 1e-9):
+    extra, h = 0.0, k
+    while cfg.settle_max is not None and still_moving(np.array(recent), cfg):
+        n_ext = max(1, round(SETTLE_EXTEND_S / (h * dt)))
+        if cfg.settle_s + extra + n_ext * h * dt > cfg.settle_max + 1e-9:
+            break
+        mujoco.mj_getState(m, data, snap, spec)
+        kept = (sm.muscles.get_state(), sm.bolsters.get_state(), list(recent))
         recent.clear()
-        advance(n_ext, dt)
-        extra += n_ext * dt
+        if h > 1 and advance(n_ext, h) > SETTLE_TOUCH_CRUSH:
+            # A knee reached its plate: this extension again, and the rest, at dt with the real plates.
+            mujoco.mj_setState(m, data, snap, spec)
+            sm.muscles.set_state(kept[0])
+            sm.bolsters.set_state(kept[1])
+            recent[:] = kept[2]
+            h = 1
+            continue
+        if h == 1:
+            advance(n_ext, 1)
+        extra += n_ext * h * dt
     return extra
 
 

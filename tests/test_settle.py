@@ -239,3 +239,19 @@ def test_sweep_records_the_settle_extension(tmp_path):
     rows = {r["label"]: r for r in sweep.read_results(tmp_path).to_pylist()}
     assert rows["set1"]["settle_extra_s"] == 0.0 and rows["bflh"]["settle_extra_s"] > 0.2
     assert rows["bflh"]["settle_max"] == 1.0 and rows["bflh"]["preload_drift_N_per_s"] is not None
+
+
+def test_an_extension_in_which_a_knee_reaches_its_plate_is_redone_at_dt(monkeypatch):
+    # Sartorius + rectus femoris + vastus lateralis slide the occupant forward until a knee rests on its bolster
+    # (measured: within the 1.0 s cap, at ~1 mm of crush), which the re-massed coarse plate cannot carry.
+    from kth.actuation import MuscleDriver
+
+    redone = []
+    orig = MuscleDriver.set_state
+    monkeypatch.setattr(MuscleDriver, "set_state", lambda self, st: (redone.append(1), orig(self, st))[1])
+    cfg = sled.SledConfig(activation=["sart", "recfem", "vaslat"], settle_timestep=4e-4, settle_max=1.0, **HALF)
+    run = sled.run(sled.build(cfg))  # no SimulationError: the touch came in an extension, which is taken again
+    assert redone and run.settle_extra_s > 0.2
+    if native.available():
+        (nat,) = native.run_cases(cfg, [cfg.activation_set()])
+        assert not isinstance(nat, Exception) and nat.settle_extra_s == pytest.approx(run.settle_extra_s)
