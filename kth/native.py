@@ -658,8 +658,7 @@ def rollout(ns: NativeSled, asets: Sequence[ActivationSet], *, nthread: int = 1,
                 # table (indexed by time) starts the pulse on the same step; nothing else reads the time.
                 start[extra[a:b] > 0, 0] = offset * dt
                 for i, mx in enumerate(crush):
-                    cfg_i = replace(ns.config, activation=asets[a + i])
-                    msg = settle_touch_error(cfg_i, float(mx)) if k > 1 else None
+                    msg = settle_touch_error(ns.config, float(mx), asets[a + i].name) if k > 1 else None
                     if msg:
                         errors[a + i] = msg
             n = nstep - offset

@@ -139,11 +139,7 @@ class SledConfig:
         if not self.model.free_pelvis:
             raise ConfigError("the sled needs a free pelvis (model.free_pelvis=True)")
         if self.settle_timestep is not None:
-            st, dt = self.settle_timestep, self.model.timestep
-            if not (isinstance(st, (int, float)) and math.isfinite(st) and 0 < st <= MAX_SETTLE_TIMESTEP * (1 + 1e-9)):
-                raise ConfigError(f"settle_timestep must be a number in (0, {MAX_SETTLE_TIMESTEP:g}] s, got {st!r}")
-            if st < dt * (1 - 1e-9) or abs(st / dt - round(st / dt)) > 1e-6:
-                raise ConfigError(f"settle_timestep {st:g} s must be an integer multiple of the timestep {dt:g} s")
+            st, dt = check_settle_timestep(self.settle_timestep, self.model.timestep), self.model.timestep
             if self.model.shells == "flex" and round(st / dt) > 1:
                 raise ConfigError("settle_timestep: flex shells need the run's timestep throughout (their explicit "
                                   "elasticity diverges within 4 ms at 4e-4 s); use shells = none or lumped")
@@ -219,6 +215,20 @@ class SledConfig:
             "settle_timestep_s": self.settle_timestep_s, "settle_max_s": self.settle_max,
             "mujoco": mujoco.__version__,
         }
+
+
+def check_settle_timestep(value, timestep: float, name: str = "settle_timestep") -> float:
+    """``value`` as a settle timestep [s]: a number in (0, MAX_SETTLE_TIMESTEP], an integer multiple of ``timestep``.
+
+    Raises:
+        ConfigError: naming ``name`` (the field as the caller knows it).
+    """
+    if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value)
+                                       and 0 < value <= MAX_SETTLE_TIMESTEP * (1 + 1e-9)):
+        raise ConfigError(f"{name} must be a number in (0, {MAX_SETTLE_TIMESTEP:g}] s, got {value!r}")
+    if value < timestep * (1 - 1e-9) or abs(value / timestep - round(value / timestep)) > 1e-6:
+        raise ConfigError(f"{name} {value:g} s must be an integer multiple of the timestep {timestep:g} s")
+    return float(value)
 
 
 def _model_muscles(o: ModelOptions) -> list[str]:
@@ -549,13 +559,6 @@ def settle_schedule(config: SledConfig, dt: float) -> tuple[int, int]:
     return k, first // k
 
 
-def trend(t: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Least-squares slope of y (samples along axis 0) against t, per column."""
-    tc = np.asarray(t, dtype=float) - np.mean(t)
-    yc = np.asarray(y, dtype=float)
-    return tc @ (yc - yc.mean(axis=0)) / (tc @ tc)
-
-
 def still_moving(kinetic_J: np.ndarray, config: SledConfig) -> bool:
     """Whether the occupant's kinetic energy over the last DRIFT_WINDOW (the model's, samples along the last axis)
     reached KE_STATIC_J; a half model's is doubled, the whole occupant's."""
@@ -570,11 +573,15 @@ def coarse_settle_model(model: mujoco.MjModel, bolsters: list[foam.Bolster], dt:
         model.dof_armature[model.jnt_dofadr[model.joint(b.joint).id]] = foam.settle_armature(b, dt)
 
 
-def settle_touch_error(config: SledConfig, max_crush: float) -> str | None:
-    """The failure message if a bolster was crushed more than SETTLE_TOUCH_CRUSH during the coarse settle."""
+def settle_touch_error(config: SledConfig, max_crush: float, activation: str | None = None) -> str | None:
+    """The failure message if a bolster was crushed more than SETTLE_TOUCH_CRUSH during the coarse settle.
+
+    ``activation``: the case's activation-set name when it is not the config's (a batch of cases on one model).
+    """
     if max_crush <= SETTLE_TOUCH_CRUSH:
         return None
-    return (f"sled {config.preset} {config.activation_set().name}: a knee reached its bolster during the coarse settle "
+    name = activation if activation is not None else config.activation_set().name
+    return (f"sled {config.preset} {name}: a knee reached its bolster during the coarse settle "
             f"(crush {max_crush:.3g} m at settle_timestep {config.settle_timestep_s:g} s), where the plates are "
             f"re-massed; rerun with settle_timestep = timestep")
 

@@ -16,13 +16,20 @@ import numpy as np  # noqa: E402
 from kth import criteria, isomme, j211  # noqa: E402
 from kth.anatomy import SIDES  # noqa: E402
 from kth.report import write_csv  # noqa: E402
-from kth.sled import DRIFT_WINDOW, PRELOAD_WINDOW, SledRun, trend  # noqa: E402
+from kth.sled import DRIFT_WINDOW, PRELOAD_WINDOW, SledRun  # noqa: E402
 
 SECTIONS = ("neck", "mid")
 #: Section properties used for beam-theory stress at each cut (kth/data/criteria.toml).
 _SECTION_SITE = {"neck": "neck", "mid": "midshaft"}
 #: SAE J211-1: femur force and moment channels are CFC 600 (Appendix C; criteria.md).
 FEMUR_CFC = 600
+
+
+def trend(t: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Least-squares slope of y (samples along axis 0) against t, per column."""
+    tc = np.asarray(t, dtype=float) - np.mean(t)
+    yc = np.asarray(y, dtype=float)
+    return tc @ (yc - yc.mean(axis=0)) / (tc @ tc)
 
 
 def filtered_channels(run: SledRun) -> dict[str, np.ndarray]:

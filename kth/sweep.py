@@ -315,9 +315,9 @@ def parse_sweep(text: str, *, name: str = "sweep") -> Sweep:
     from kth.model import ModelOptions
     from kth.musculature import MODEL_PARAMETER_SETS, SHELL_MODES
     from kth.sled import (
-        MAX_SETTLE_TIMESTEP,
         SUPPORTED_TIMESTEPS,
         _model_muscles,
+        check_settle_timestep,
         presets,
     )
 
@@ -350,11 +350,7 @@ def parse_sweep(text: str, *, name: str = "sweep") -> Sweep:
         flags[k] = v
     settle_dt = sw.get("settle_timestep")
     if settle_dt is not None:
-        settle_dt = _number(settle_dt, "sweep.settle_timestep")
-        ratio = settle_dt / timestep
-        if settle_dt > MAX_SETTLE_TIMESTEP * (1 + 1e-9) or ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
-            raise ConfigError(f"sweep.settle_timestep must be an integer multiple of sweep.timestep ({timestep:g} s) "
-                              f"up to {MAX_SETTLE_TIMESTEP:g} s, got {settle_dt!r}")
+        settle_dt = check_settle_timestep(settle_dt, timestep, "sweep.settle_timestep")
     settle_s = _number(sw.get("settle", pr["settle_s"]), "sweep.settle")
     settle_max = sw.get("settle_max")
     if settle_max is not None:
