@@ -256,12 +256,13 @@ class CoupledAxis:
     def value(self, q: npt.ArrayLike) -> np.ndarray:
         """The fitted value at knee angle(s) ``q`` (rad)."""
         q = np.asarray(q, dtype=float)
-        return self.ref + sum(c * q ** (i + 1) for i, c in enumerate(self.poly))
+        # asarray: sum() of an empty or scalar series is a float; the declared type is an array.
+        return np.asarray(self.ref + sum(c * q ** (i + 1) for i, c in enumerate(self.poly)))
 
     def slope(self, q: npt.ArrayLike) -> np.ndarray:
         """d value / d q of the fitted polynomial at ``q``."""
         q = np.asarray(q, dtype=float)
-        return sum((i + 1) * c * q**i for i, c in enumerate(self.poly))
+        return np.asarray(sum((i + 1) * c * q**i for i, c in enumerate(self.poly)))
 
     @property
     def fit_error(self) -> float:
