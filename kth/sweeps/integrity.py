@@ -30,6 +30,17 @@ class StoreCheck:
     lost: set[str] = field(default_factory=set)
     quarantined: list[Path] = field(default_factory=list)
 
+    def reject(self, out: Path, p: Path, why: str, *, quarantine: bool = True) -> None:
+        """Record the file ``p`` of the folder ``out`` as damaged, and move it to ``out/quarantine/`` (unless not
+        ``quarantine``)."""
+        self.damaged[str(p.relative_to(out))] = why
+        if quarantine and p.exists():
+            qdir = out / QUARANTINE_DIR
+            qdir.mkdir(exist_ok=True)
+            dst = qdir / p.name
+            os.replace(p, dst)
+            self.quarantined.append(dst)
+
     def messages(self) -> list[str]:
         """One line per damaged file."""
         where = {p.name: p for p in self.quarantined}
@@ -46,21 +57,39 @@ def sha256_file(path: Path) -> str:
     return h.hexdigest()
 
 
-def _read_part(p: Path):  # -> pa.Table
+def describe(e: Exception) -> str:
+    """An exception in one short line: its type and its message's first line."""
+    first = (str(e).splitlines() or [""])[0][:120]
+    return f"{type(e).__name__}: {first}" if first else type(e).__name__
+
+
+def read_part(p: Path, schema, name: str, *, subset_ok: bool = False):  # (pa.Schema) -> pa.Table
+    """A Parquet part read whole (every column chunk decoded and checked), its columns ``schema``'s.
+
+    Args:
+        name: What the schema is, for the error (``results``).
+        subset_ok: Also take a part holding a subset of the schema's columns, in its order and with its types (a part
+            an earlier kth wrote before columns were added; the new columns read as null).
+
+    Raises:
+        Exception: Whatever pyarrow raises for a part it cannot read whole; ValueError for other columns.
+    """
     import pyarrow.parquet as pq
 
-    table = pq.read_table(p)  # a full read: every column chunk decoded and checked
-    schema = results_schema()
+    table = pq.read_table(p)
     if not table.schema.equals(schema):
-        # A part an earlier kth wrote, before columns were added (the occupant, posture and hip-risk columns), holds
-        # a subset of today's columns with today's types, in today's order: its rows stand (the new columns read as
-        # null). Anything else is not a results part.
         names = table.schema.names
         known = [n for n in schema.names if n in set(names)]
-        if (not names or "case_id" not in names or known != names
+        if (not subset_ok or not names or names[0] != schema.names[0] or known != names
                 or any(not table.schema.field(n).type.equals(schema.field(n).type) for n in names)):
-            raise ValueError("its columns are not the results schema's")
+            raise ValueError(f"its columns are not the {name} schema's")
     return table
+
+
+def _read_part(p: Path):  # -> pa.Table
+    # A results part of an earlier kth (before the occupant, posture and hip-risk columns) stands; anything else that
+    # is not the results schema is not a results part.
+    return read_part(p, results_schema(), "results", subset_ok=True)
 
 
 def check_store(out: Path, *, quarantine: bool = True) -> StoreCheck:
@@ -77,22 +106,16 @@ def check_store(out: Path, *, quarantine: bool = True) -> StoreCheck:
             sweep-report``).
     """
     res = StoreCheck()
-    qdir = out / QUARANTINE_DIR
 
     def damaged(p: Path, why: str) -> None:
-        res.damaged[str(p.relative_to(out))] = why
-        if quarantine and p.exists():
-            qdir.mkdir(exist_ok=True)
-            dst = qdir / p.name
-            os.replace(p, dst)
-            res.quarantined.append(dst)
+        res.reject(out, p, why, quarantine=quarantine)
 
     rows: dict[str, tuple[str, str | None]] = {}  # case id -> (status, channels sha), the last part's row winning
     for p in _parts(out):
         try:
             t = _read_part(p)
         except Exception as e:  # noqa: BLE001 - any failure to read a part whole means it is damaged
-            damaged(p, f"unreadable results part ({type(e).__name__}: {str(e).splitlines()[0][:120]})")
+            damaged(p, f"unreadable results part ({describe(e)})")
             continue
         for cid, st, sha in zip(t.column("case_id").to_pylist(), t.column("status").to_pylist(),
                                 t.column("channels_sha256").to_pylist()):

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import fcntl
 import itertools
 import math
 import os
-import shutil
 import sys
 import time
 from collections.abc import Iterator
@@ -15,11 +13,11 @@ from pathlib import Path
 
 from kth import paths
 from kth.errors import ConfigError
-from kth.sweeps import folder, integrity
+from kth.sweeps import folder, integrity, validate
 from kth.sweeps.backends import _iter_local, _iter_ray, _iter_rollout, _iter_serial
 from kth.sweeps.case import Case
 from kth.sweeps.spec import Sweep
-from kth.sweeps.store import CHANNELS_DIR, FAILED_DIR, ISOMME_DIR, RESULTS_DIR, _Store, completed_ids
+from kth.sweeps.store import CHANNELS_DIR, FAILED_DIR, ISOMME_DIR, RESULTS_DIR, _Store, completed_ids, writer_lock
 
 #: A sweep of more cases than this needs ``--yes`` (or ``[sweep] max_cases``) to start [A]: the largest example
 #: sweeps (8192 cases, 12-35 min on 2 cores, docs/results.md) start as they are; 20,000 cases is ~30 min to ~1.5 h
@@ -152,22 +150,18 @@ def run_sweep(sweep: Sweep, out: str | Path, *, workers: int | None = None, back
     if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
         raise ConfigError(f"batch_size must be an integer >= 1, got {batch_size!r}")
     out = paths.output_dir(out, "--out")
+    # Refused before anything is written (no folder, no .lock): a grid with a case that cannot run on this backend,
+    # and a folder that is another sweep's.
+    validate.check_sweep(sweep, backend)
+    if out.is_dir():
+        folder.check_claim(out, sweep, extend=extend)
     out.mkdir(parents=True, exist_ok=True)
-    lock = open(out / ".lock", "w")
-    try:
-        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        lock.close()
-        raise ConfigError(f"another sweep is writing into {out}") from None
-    try:
-        # With the lock held no other writer exists: temporary files are leftovers of a killed run.
-        for d in (out, out / RESULTS_DIR, out / CHANNELS_DIR, out / FAILED_DIR, out / ISOMME_DIR):
-            if d.is_dir():
-                for tmp in d.glob(".tmp-*"):
-                    shutil.rmtree(tmp) if tmp.is_dir() else tmp.unlink(missing_ok=True)
+    with writer_lock(out, "sweep", [out / d for d in (RESULTS_DIR, CHANNELS_DIR, FAILED_DIR, ISOMME_DIR)]):
         folder.claim(out, sweep, extend=extend)
         check = integrity.check_store(out, quarantine=True)
-        done = completed_ids(out, include_failed=not retry_failed) - check.lost
+        # A case stored as an error of its configuration (before sweeps were checked up front, e.g. the rollout
+        # backend's refusal) passed the check above: it runs again.
+        done = completed_ids(out, include_failed=not retry_failed) - check.lost - validate.config_error_ids(out)
 
         def selected() -> Iterator[Case]:
             return sweep.cases() if limit is None else itertools.islice(sweep.cases(), limit)
@@ -198,6 +192,3 @@ def run_sweep(sweep: Sweep, out: str | Path, *, workers: int | None = None, back
             bar.close()
         bad = len(ids & (completed_ids(out) - completed_ids(out, include_failed=False)))
         return SweepStats(total, already, ran, ok, ran - ok, time.monotonic() - t0, check.messages(), bad)
-    finally:
-        fcntl.flock(lock, fcntl.LOCK_UN)
-        lock.close()

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import os
+import shutil
 import time
-from collections.abc import Callable, Collection, Mapping, Sequence
+from collections.abc import Callable, Collection, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -65,10 +68,17 @@ NONDETERMINISTIC = ("model_cached", "build_s", "sim_wall_s", "wall_s", "worker")
 
 
 def _atomic_write(path: Path, data: bytes | Callable[[Path], None], *, fsync: bool = False) -> None:
-    """Write a file under a temporary name in its folder, then os.replace it into place (never half-written)."""
+    """Write a file under a temporary name in its folder, then os.replace it into place (never half-written); with
+    ``fsync``, its bytes reach the disk before it takes the name."""
     tmp = path.with_name(f".tmp-{os.getpid()}-{path.name}")
     if callable(data):
         data(tmp)
+        if fsync:
+            fd = os.open(tmp, os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
     else:
         with open(tmp, "wb") as f:
             f.write(data)
@@ -76,6 +86,28 @@ def _atomic_write(path: Path, data: bytes | Callable[[Path], None], *, fsync: bo
                 f.flush()
                 os.fsync(f.fileno())
     os.replace(tmp, path)
+
+
+@contextmanager
+def writer_lock(out: Path, what: str, clean: Sequence[Path] = ()) -> Iterator[None]:
+    """Hold ``out/.lock`` while writing into ``out``: a second writer is refused (naming ``what`` is writing), not
+    interleaved. With the lock held no other writer exists, so the temporary files (``.tmp-*``) in ``out`` and the
+    ``clean`` folders are a killed run's leftovers and are removed."""
+    lock = open(out / ".lock", "w")
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        lock.close()
+        raise ConfigError(f"another {what} is writing into {out}") from None
+    try:
+        for d in (out, *clean):
+            if d.is_dir():
+                for tmp in d.glob(".tmp-*"):
+                    shutil.rmtree(tmp) if tmp.is_dir() else tmp.unlink(missing_ok=True)
+        yield
+    finally:
+        fcntl.flock(lock, fcntl.LOCK_UN)
+        lock.close()
 
 
 def _parts(out: Path) -> list[Path]:
@@ -176,15 +208,12 @@ class _Store:
         name = f"part-{time.time_ns():020d}-{os.getpid()}-{self.seq:06d}.parquet"
         self.seq += 1
 
-        def write(tmp: Path) -> None:
-            pq.write_table(table, tmp, compression="zstd")
-            fd = os.open(tmp, os.O_RDONLY)
-            try:
-                os.fsync(fd)
-            finally:
-                os.close(fd)
-
-        _atomic_write(self.out / RESULTS_DIR / name, write)
+        _atomic_write(self.out / RESULTS_DIR / name, lambda tmp: pq.write_table(table, tmp, compression="zstd"),
+                      fsync=True)
+        # A case that failed before and is ok now keeps no failure dump: removed once its ok row is on disk.
+        for r in self.rows:
+            if r["status"] == "ok":
+                (self.out / FAILED_DIR / f"{r['case_id']}.json").unlink(missing_ok=True)
         self.rows = []
 
 
