@@ -1,5 +1,5 @@
 """pyisomme's results on a fixed set of inputs, committed so that kth's CI can check its filters and criteria against
-them without pyisomme (it cannot be installed beside kth: it pins numpy ~= 1.26; README "Lab tools").
+them without pyisomme (it cannot be installed beside kth: it pins numpy ~= 1.26; docs/usage.md "Lab tools").
 
 The inputs are defined once, in tests/pyisomme_inputs.py: synthetic femur forces with a closed form and the raw
 channels of one short kth sled run (committed as tests/data/pyisomme_reference/sled_inputs.csv). This script writes,

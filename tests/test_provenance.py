@@ -46,6 +46,10 @@ OUTPUT_NAMES = frozenset({
     "control1.png", "control1.csv", "control1.json", "hill_curves.png",  # kth control1
     "sweep.json",  # kth sweep: the folder's manifest (kth.sweeps.folder)
     "best.json", "history.csv", "convergence.png",  # kth optimize (kth.sweeps.optimize)
+    "femur_axial_force.png", "femur_stress.png", "comparison_femur_l_axial.png",  # kth sled, kth compare
+    "impact_force.png", "snapshot.png",  # kth impact, kth playback --snapshot
+    "channels/<case_id>.npz", "failed/<case_id>.json",  # kth sweep (kth.sweeps.store)
+    "run.json", "optimize.json",  # every run folder's completion record; kth optimize's manifest
 })
 #: Upstream source files cited as external sources: OpenSim models in opensim-org/opensim-models (snapshot
 #: 20a888b9655e73fb84963d6e03eee3752cf6074b, as the kth/data CSV headers give it) and the ISO-MME channel-code
@@ -60,7 +64,7 @@ UPSTREAM_NAMES = frozenset({
     "channel.py", "limits.py", "plot_line.py", "frontal.py", "frontal_mpdb.py",  # pyisomme 1.1.0's package
 })
 #: Placeholders for a file the user names on the command line (usage lines in docstrings).
-USER_NAMED = frozenset({"OUT.json"})
+USER_NAMED = frozenset({"OUT.json", "SWEEP.toml", "SPEC.toml"})
 
 #: Folders of upstream-only material that must never be cited or read (they are not part of the repository).
 FORBIDDEN_PATHS = (".." + "/shared", "shared" + "/reference")
@@ -219,7 +223,8 @@ def test_output_names_are_written_by_the_code():
                     consts.add(n.value)
                 elif isinstance(n, ast.JoinedStr):
                     consts.add("".join(v.value if isinstance(v, ast.Constant) else "{}" for v in n.values))
-    missing = sorted(n for n in OUTPUT_NAMES if re.sub(r"<[^>]*>", "{}", n) not in consts)
+    # by file name: a folder in the name (channels/<case_id>.npz) is joined as a path, not in the string
+    missing = sorted(n for n in OUTPUT_NAMES if re.sub(r"<[^>]*>", "{}", n).split("/")[-1] not in consts)
     assert not missing, f"allow-listed as outputs but no code writes them: {missing}"
 
 

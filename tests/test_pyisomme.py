@@ -1,8 +1,8 @@
 """kth against pyisomme (jonaskeller14/pyisomme 1.1.0), the crash lab's ISO-MME tool: CFC filters, femur criteria and
 the ISO-MME round trip. Skipped where pyisomme is not installed (it pins numpy ~= 1.26, which kth's numpy >= 2 rules
-out for pip's resolver: install it with --no-deps, README "Lab tools").
+out for pip's resolver: install it with --no-deps, docs/usage.md "Lab tools").
 
-Measured agreement (largest difference; the tolerances sit just above it) is in README "Lab tools". Where the two
+Measured agreement (largest difference; the tolerances sit just above it) is in docs/usage.md "Lab tools". Where the two
 differ, kth follows the standard's text:
 
 * CFC design frequency: SAE J211-1 Appendix C gives wd = 2 pi CFC 2.0775 [C, kth/data/criteria.toml]; pyisomme uses

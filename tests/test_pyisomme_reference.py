@@ -3,7 +3,7 @@
 pyisomme: it fails when kth drifts (tests/test_pyisomme.py, where pyisomme is installed, fails when pyisomme drifts
 from the committed numbers).
 
-What the committed reference shows (measured here; README "Lab tools"):
+What the committed reference shows (measured here; docs/usage.md "Lab tools"):
 
 * The filters differ by the design frequency only: J211-1 Appendix C's 2 pi CFC 2.0775 in kth, 2 pi CFC 1.25 / 0.6
   = 2 pi CFC 2.0833 in pyisomme (test_pyisomme.py's docstring says why kth keeps 2.0775), and by the start-up at the

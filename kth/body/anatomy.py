@@ -445,7 +445,7 @@ def knee_kinematics(geometry: str = "rajagopal2016") -> tuple[CoupledBody, Coupl
     # The patella's splines end at 120 deg in both models; beyond, OpenSim extends them linearly, with a kink in the
     # curvature that one quartic over 0-140 deg cannot follow (quadriceps' knee moment arms 3x their tolerance from
     # 115 deg on, measured). The fit keeps to the splines' 0-120 deg, the seated crash range; beyond 120 deg (Lai's
-    # high flexion) the quartic extrapolates (README, 'Validation').
+    # high flexion) the quartic extrapolates (docs/results.md, 'Muscle geometry').
     patella = CoupledBody(
         body="patella",
         origin_at_0=origin,

@@ -14,6 +14,7 @@ import trimesh
 from kth.body import model as km
 from kth.body.skeleton import segment_masses
 from kth.results import jsonio
+from kth.versions import versions
 
 #: The committed model: thesis muscles under MuJoCo's native law (its controls are activations in [0, 1], so the
 #: viewer's sliders drive the muscles), flex shells.
@@ -232,7 +233,7 @@ def model_summary(k: km.KthModel) -> dict:
                     "shell_segments": k.options.shell_segments, "lump_vasti": k.options.lump_vasti,
                     "timestep_s": k.options.timestep,
                     "occupant": k.options.occupant.to_dict() if k.options.occupant is not None else None},
-        "mujoco": mujoco.__version__,
+        **versions(),
         "sizes": {"nbody": m.nbody, "nq": m.nq, "nv": m.nv, "nu": m.nu, "ntendon": m.ntendon, "nflex": m.nflex,
                   "neq": m.neq, "nsensor": m.nsensor},
         "total_mass_kg": float(m.body_subtreemass[0]),

@@ -179,7 +179,7 @@ def moment_arms_at(gm: GeometryModel, posture: dict[str, float]) -> dict[tuple[s
 # ---------------------------------------------------------------- reference
 
 #: OpenSim 4.6 running its own published models, unchanged (scripts/opensim_published_reference.py): musculotendon
-#: lengths and moment arms of every thigh muscle over four sweeps (README 'Validation').
+#: lengths and moment arms of every thigh muscle over four sweeps (docs/results.md, 'Muscle geometry').
 PUBLISHED_CSV = "opensim_moment_arms.csv"
 #: Moment-arm columns of the reference, per kth coordinate.
 ARM_COLUMNS = {"hip_flexion": "ma_hip_flexion_m", "hip_adduction": "ma_hip_adduction_m",

@@ -5,11 +5,11 @@ from __future__ import annotations
 from collections.abc import Mapping
 from pathlib import Path
 
-import mujoco
 import numpy as np
 
 from kth.results import jsonio, plots, tables
 from kth.scenarios import control1
+from kth.versions import versions
 
 
 def summarize(results: Mapping[str, control1.Control1Result], config: control1.Control1Config,
@@ -23,7 +23,7 @@ def summarize(results: Mapping[str, control1.Control1Result], config: control1.C
     variants = [k for k in results if k != "manual"]
     return {
         "settings": {"law": config.law, "activation": activation, "dynamics": config.dynamics,
-                     "duration_s": config.duration, "mujoco": mujoco.__version__},
+                     "duration_s": config.duration, **versions()},
         "rms_vs_manual": {v: {"v": control1.rms_error(results[v].v, ref.v),
                               "F": control1.rms_error(results[v].force, ref.force)} for v in variants},
         "peak": {k: {"v_mps": float(np.max(r.v)), "F_N": float(np.max(r.force))} for k, r in results.items()},

@@ -49,6 +49,7 @@ from kth.scenarios.sled import foam
 from kth.scenarios.sled.config import POSTURE_KEYS, SUPPORTED_TIMESTEPS, check_posture_angles, model_muscles
 from kth.scenarios.sled.scene import LEG_CONTACT_BIT, muscle_driver, upper_body_mass
 from kth.scenarios.tissue_contact import TissueContactDriver, knee_bone_point
+from kth.versions import versions
 
 #: Contact bit of the impactor face: its conaffinity, and a contype bit of each knee-contact geom, so that the face
 #: meets the knee's contact geoms only (not the thigh flesh, the shank or the other knee).
@@ -362,8 +363,8 @@ class ImpactConfig:
                    **{k: d[k] for k in POSTURE_KEYS if k in d})
 
     def settings(self) -> dict:
-        """``to_dict()`` and the MuJoCo version that ran it."""
-        return {**self.to_dict(), "mujoco": mujoco.__version__}
+        """``to_dict()`` and the kth and MuJoCo versions that ran it."""
+        return {**self.to_dict(), **versions()}
 
 
 # ---------------------------------------------------------------- scene

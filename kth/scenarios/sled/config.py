@@ -10,8 +10,6 @@ from dataclasses import dataclass, field
 from functools import cache
 from typing import Any
 
-import mujoco
-
 from kth.body.anatomy import SIDES
 from kth.body.model import ModelOptions
 from kth.body.occupant import Occupant
@@ -21,6 +19,7 @@ from kth.errors import ConfigError
 from kth.muscles.activation import DriverReaction
 from kth.muscles.activation_sets import ActivationSet, activation_set
 from kth.scenarios.sled import pulse as pulses
+from kth.versions import versions
 
 #: Timesteps the sled supports [s]: 1e-4 (default) and its halvings (the timestep-convergence check).
 SUPPORTED_TIMESTEPS: tuple[float, ...] = (1e-4, 5e-5, 2.5e-5)
@@ -351,8 +350,8 @@ class SledConfig:
                    **{k: d[k] for k in POSTURE_KEYS if k in d})
 
     def settings(self) -> dict:
-        """The run's settings for its summary: ``to_dict()`` and the MuJoCo version that ran it."""
-        return {**self.to_dict(), "mujoco": mujoco.__version__}
+        """The run's settings for its summary: ``to_dict()`` and the kth and MuJoCo versions that ran it."""
+        return {**self.to_dict(), **versions()}
 
 
 #: Activation profiles of a sled run (SledConfig.activation_profile).
