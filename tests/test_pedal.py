@@ -177,5 +177,5 @@ def test_the_batched_path_refuses_the_pedal_and_the_braking_profile():
     from kth.scenarios.sled import batched
 
     for cfg in (sled.SledConfig(model=RIGID, pedal=True), sled.SledConfig(model=RIGID, activation_profile="braking")):
-        with pytest.raises(ConfigError, match="^pedal / activation_profile"):
+        with pytest.raises(ConfigError, match=r"^(pedal True|activation_profile 'braking'): the batched path runs"):
             batched.build(cfg)

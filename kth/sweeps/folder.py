@@ -59,10 +59,20 @@ def read_manifest(out: Path) -> dict[str, Any] | None:
     try:
         m = json.loads(p.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise ConfigError(f"--out: {p} is damaged ({e}); it is not a kth sweep manifest") from None
+        raise ConfigError(f"{p} is damaged ({e}); it is not a kth sweep manifest") from None
     if not isinstance(m, Mapping) or m.get("format") != FORMAT or not isinstance(m.get("specs"), list) or not all(
             isinstance(s, Mapping) and {"sha256", "text"} <= set(s) for s in m["specs"]):
-        raise ConfigError(f"--out: {p} is not a {FORMAT} manifest")
+        raise ConfigError(f"{p} is not a {FORMAT} manifest")
+    for i, s in enumerate(m["specs"]):
+        # A spec's text must still be the grid its hash names: an edited one would count other cases as the
+        # folder's (and the report call the folder incomplete).
+        try:
+            ok = isinstance(s["text"], str) and spec_hash(parse_sweep(s["text"])) == s["sha256"]
+        except ConfigError:
+            ok = False
+        if not ok:
+            raise ConfigError(f"{p} is damaged: the text of its spec {i + 1} ({str(s.get('name', '?'))!r}) is not "
+                              f"the grid its sha256 {str(s['sha256'])[:12]} names (edited?)")
     return dict(m)
 
 
@@ -79,6 +89,21 @@ def claim(out: Path, sweep: Sweep, *, extend: bool = False) -> None:
         ConfigError: The folder holds another sweep's cases (unless ``extend``), files kth did not write, or results
             without a manifest (written by another program, or by a kth from before manifests).
     """
+    m = _claimed(out, sweep, extend=extend)
+    if m is None:
+        return
+    _atomic_write(out / MANIFEST, (json.dumps(m, indent=1) + "\n").encode(), fsync=True)
+    if not (out / "sweep.toml").exists():
+        _atomic_write(out / "sweep.toml", sweep.text.encode())
+
+
+def check_claim(out: Path, sweep: Sweep, *, extend: bool = False) -> None:
+    """What ``claim`` refuses, checked without writing anything (before the sweep creates its folder or lock)."""
+    _claimed(out, sweep, extend=extend)
+
+
+def _claimed(out: Path, sweep: Sweep, *, extend: bool) -> dict[str, Any] | None:
+    """The manifest ``claim`` writes (None: the folder is already this sweep's); raises as ``claim``."""
     h = spec_hash(sweep)
     m = read_manifest(out)
     if m is None:
@@ -92,13 +117,11 @@ def claim(out: Path, sweep: Sweep, *, extend: bool = False) -> None:
         m = {"format": FORMAT, "specs": []}
     known = [s["sha256"] for s in m["specs"]]
     if h in known:
-        return
+        return None
     if known and not extend:
         first = m["specs"][0]
         raise ConfigError(f"--out: {out} belongs to sweep {first.get('name', '?')!r} (spec {first['sha256'][:12]}); "
                           f"sweep {sweep.name!r} (spec {h[:12]}) is a different grid: use another folder, or --extend "
                           "to add its cases to this one")
     m["specs"].append({"sha256": h, "name": sweep.name, "text": sweep.text})
-    _atomic_write(out / MANIFEST, (json.dumps(m, indent=1) + "\n").encode(), fsync=True)
-    if not (out / "sweep.toml").exists():
-        _atomic_write(out / "sweep.toml", sweep.text.encode())
+    return m

@@ -64,7 +64,7 @@ from kth.muscles.activation import TAU_ACTIVATION, TAU_DEACTIVATION
 from kth.muscles.activation_sets import ActivationSet
 from kth.scenarios.divergence import MJ_MAXVAL, state_dump
 from kth.scenarios.sled import foam, symmetry
-from kth.scenarios.sled.config import DRIFT_WINDOW, SETTLE_TOUCH_CRUSH
+from kth.scenarios.sled.config import DRIFT_WINDOW, SETTLE_TOUCH_CRUSH, presets
 from kth.scenarios.sled.scene import SledModel, assemble_scene, compile_scene
 from kth.scenarios.sled.simulation import (
     SECTIONS,
@@ -258,6 +258,23 @@ class BatchedSled:
         return self.base.config
 
 
+def unsupported(config) -> tuple[str, object, str] | None:
+    """The first setting of a sled configuration the batched path cannot run, as (SledConfig field, its value, why),
+    or None when it runs them all: the one list of its refusals (``build`` raises on it; ``kth sweep --backend
+    rollout`` checks every case with it before the first runs, kth.sweeps.validate)."""
+    if config.bolster_kind != "plate":
+        return ("bolster", config.bolster_kind,
+                "runs the plate bolster only (its C callbacks hold the plate's foam law, not the knee tissue's)")
+    if config.pedal:
+        return "pedal", config.pedal, "runs the toe pan only (no pedal, footrest or their channels)"
+    if config.activation_profile != "pre":
+        return ("activation_profile", config.activation_profile,
+                "runs pre-activated sets only (its controls are constant)")
+    if "lumbar_joint_m" in presets()[config.preset]:  # the scene's lumbar hinge (LumbarSpring) has no C callback
+        return "preset", config.preset, "does not run a preset with a lumbar hinge"
+    return None
+
+
 def build(config, *, lag: bool = True) -> BatchedSled:
     """Build the batched variant of a sled configuration (kth.scenarios.sled.SledConfig).
 
@@ -271,21 +288,15 @@ def build(config, *, lag: bool = True) -> BatchedSled:
             path by the lag's effect, see the module docstring).
 
     Raises:
-        ConfigError: A preset with a lumbar hinge, the pedal or the braking profile (not supported by the batched
-            path).
+        ConfigError: A setting the batched path does not run (``unsupported``).
     """
-    if config.bolster_kind != "plate":
-        raise ConfigError("bolster: the batched path runs the plate bolster only (its foam is a C callback); use the "
-                          "default path for bolster = foam")
-    if config.pedal or config.activation_profile != "pre":
-        raise ConfigError("pedal / activation_profile: the batched path runs the toe pan and pre-activated sets only "
-                          "(constant controls, no pedal channels); use the default path")
+    why = unsupported(config)
+    if why is not None:
+        field, value, reason = why
+        raise ConfigError(f"{field} {value!r}: the batched path {reason}; use the default path")
     scene = assemble_scene(config)
     sm = compile_scene(scene)
     spec = scene.spec
-    if sm.lumbar is not None:
-        raise ConfigError(f"preset {config.preset!r} has a lumbar hinge: the batched path does not support it "
-                          "(use the default path)")
     o = config.model
     for e in sm.layout.elements:
         act = spec.actuator(e.name)
