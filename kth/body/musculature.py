@@ -346,6 +346,10 @@ class ShellInfo:
     welds: tuple[str, ...]  # equality names of its welded rings
 
 
+#: Name suffix of a shell anchor body (and its free joint): ``{bone}{SHELL_ANCHOR_SUFFIX}``.
+SHELL_ANCHOR_SUFFIX = "_shell_anchor"
+
+
 def _shell_anchor(spec: mujoco.MjSpec, bone: str, model: mujoco.MjModel, data: mujoco.MjData,
                   anchors: dict[str, str]) -> str:
     """A free body welded to ``bone`` that holds every shell ring on that bone; returns its name.
@@ -354,10 +358,10 @@ def _shell_anchor(spec: mujoco.MjSpec, bone: str, model: mujoco.MjModel, data: m
     weld per bone carries all the shells' loads on that bone as a constraint force, counted by the section sensors.
     """
     bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, bone)
-    anchor = spec.worldbody.add_body(name=f"{bone}_shell_anchor", pos=data.xpos[bid].copy(),
+    anchor = spec.worldbody.add_body(name=f"{bone}{SHELL_ANCHOR_SUFFIX}", pos=data.xpos[bid].copy(),
                                      quat=data.xquat[bid].copy())
-    anchor.add_freejoint(name=f"{bone}_shell_anchor")
-    anchor.add_site(name=f"{bone}_shell_anchor", group=5)
+    anchor.add_freejoint(name=f"{bone}{SHELL_ANCHOR_SUFFIX}")
+    anchor.add_site(name=f"{bone}{SHELL_ANCHOR_SUFFIX}", group=5)
     spec.body(bone).add_site(name=f"{bone}_shell_weld", group=5)  # the bone's origin: coincides with the anchor's
     weld = spec.add_equality(name=f"{bone}_shell_weld", type=mujoco.mjtEq.mjEQ_WELD,
                              objtype=mujoco.mjtObj.mjOBJ_SITE, name1=f"{bone}_shell_anchor", name2=f"{bone}_shell_weld")
@@ -366,6 +370,63 @@ def _shell_anchor(spec: mujoco.MjSpec, bone: str, model: mujoco.MjModel, data: m
     weld.solimp = RING_WELD_SOLIMP
     anchors[bone] = anchor.name
     return anchor.name
+
+
+def pose_shells(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    """Carry the muscle shells into the posture of the bones on ``data`` (after its kinematics), velocities zeroed.
+
+    The shells are built stress-free in the reference posture: each anchor (a free body, welded to its bone) and each
+    free vertex (a body on three world slides) sits there at qpos0, and posing the skeleton moves neither. In any
+    other posture the welds (time constant 2 dt) then snap the anchors onto their bones within ~1 ms, dragging the
+    pinned rings through the still free ones: at a 100 deg knee (10 deg off the reference) the tibia anchors start
+    10 deg off, and the small female's gracilis shell came out of that snap folded, its highest mode raised from
+    12,600 to 17,000-19,800 rad/s (omega dt 1.7-2.0 at the 0.1 ms step: Euler's limit is 2), and diverged in the
+    crash. Here each anchor takes its bone's pose (the weld's rest: the anchor's frame is the bone's), and each free
+    vertex the blend of the rigid motions of its tube's two end bodies, weighted by its ring's place between them,
+    so the shells start as close to stress-free as rigid end motions allow. Nothing is written where the end bodies
+    have not moved (the reference posture: bitwise as before).
+    """
+    if model.nflex == 0:
+        return
+    moved: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}  # body -> (x0, R0, x, R)
+    ref = mujoco.MjData(model)  # the build (reference) poses of the shells' end bodies: qpos0
+    mujoco.mj_kinematics(model, ref)
+    for b in range(model.nbody):
+        name = model.body(b).name
+        if not name.endswith(SHELL_ANCHOR_SUFFIX):
+            continue
+        bone = model.body(name[:-len(SHELL_ANCHOR_SUFFIX)]).id
+        j = model.body_jntadr[b]
+        adr, vadr = model.jnt_qposadr[j], model.jnt_dofadr[j]
+        pose = np.concatenate([data.xpos[bone], data.xquat[bone]])
+        if np.array_equal(data.qpos[adr:adr + 7], pose):
+            continue
+        data.qpos[adr:adr + 7] = pose
+        data.qvel[vadr:vadr + 6] = 0.0
+    mujoco.mj_kinematics(model, data)
+    for f in range(model.nflex):
+        va, vn = int(model.flex_vertadr[f]), int(model.flex_vertnum[f])
+        vb = model.flex_vertbodyid[va:va + vn]
+        ends = (int(vb[0]), int(vb[-1]))
+        for e in ends:
+            if e not in moved:
+                moved[e] = (ref.xpos[e].copy(), ref.xmat[e].reshape(3, 3).copy(), data.xpos[e].copy(),
+                            data.xmat[e].reshape(3, 3).copy())
+        if all(np.array_equal(moved[e][0], moved[e][2]) and np.array_equal(moved[e][1], moved[e][3]) for e in ends):
+            continue
+        ring = np.arange(vn) // 4  # 4 vertices a ring (kth.muscles.shells: square tubes)
+        last_a = int(ring[vb == ends[0]].max())
+        first_b = int(ring[vb == ends[1]].min())
+        for i in np.flatnonzero((vb != ends[0]) & (vb != ends[1])):
+            b = int(vb[i])
+            p0 = ref.xpos[b]
+            w = (ring[i] - last_a) / (first_b - last_a)
+            carried = [x + r @ r0.T @ (p0 - x0) for x0, r0, x, r in (moved[e] for e in ends)]
+            target = (1.0 - w) * carried[0] + w * carried[1]
+            for k in range(3):  # the vertex's x, y, z world slides
+                j = model.body_jntadr[b] + k
+                data.qpos[model.jnt_qposadr[j]] = float(model.jnt_axis[j] @ (target - p0))
+                data.qvel[model.jnt_dofadr[j]] = 0.0
 
 
 def add_shells(spec: mujoco.MjSpec, layout: MuscleLayout, model: mujoco.MjModel, data: mujoco.MjData,

@@ -524,6 +524,11 @@ def set_posture(
         if pelvis_quat is not None:
             q = np.asarray(pelvis_quat, dtype=float)
             data.qpos[adr + 3 : adr + 7] = q / np.linalg.norm(q)
+    if model.nflex:  # the muscle shells follow their bones into the posture (musculature.pose_shells says why)
+        from kth.body.musculature import pose_shells
+
+        mujoco.mj_kinematics(model, data)
+        pose_shells(model, data)
     mujoco.mj_forward(model, data)
 
 

@@ -1,0 +1,63 @@
+"""Issue 28: the muscle shells follow their bones into a posture other than the reference one (the small female's
+flex-shell divergence came from shells left in the reference posture; kth.body.musculature.pose_shells)."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from kth.body.model import ModelOptions
+from kth.body.occupant import occupant
+from kth.body.skeleton import set_posture
+from kth.scenarios.sled import SledConfig, build, run
+
+
+def _f05(**posture: float) -> SledConfig:
+    return SledConfig(model=ModelOptions(shells="flex", occupant=occupant("f05")), activation="set1", **posture)
+
+
+def _angle_deg(q1: np.ndarray, q2: np.ndarray) -> float:
+    return float(np.degrees(2.0 * np.arccos(min(1.0, abs(float(np.dot(q1, q2)))))))
+
+
+def test_shell_anchors_start_on_their_bones_off_the_reference_posture():
+    cfg = _f05(knee_deg=100.0)
+    sm = build(cfg)
+    m = sm.model
+    d = mujoco.MjData(m)
+    set_posture(m, d, **cfg.posture())
+    anchors = [b for b in range(m.nbody) if m.body(b).name.endswith("_shell_anchor")]
+    assert anchors
+    for b in anchors:
+        bone = m.body(m.body(b).name[:-len("_shell_anchor")]).id
+        assert np.linalg.norm(d.xpos[b] - d.xpos[bone]) < 1e-9
+        assert _angle_deg(d.xquat[b], d.xquat[bone]) < 1e-6  # was 10 deg off on the tibiae (knee 100 vs 90)
+    # the free vertices lie between their tube's end rings: no ring left behind in the reference posture
+    f = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_FLEX, "grac_l_shell")
+    a, n = m.flex_edgeadr[f], m.flex_edgenum[f]
+    stretch = d.flexedge_length[a:a + n] / m.flexedge_length0[a:a + n]
+    assert np.all(np.abs(stretch - 1.0) < 0.1)
+
+
+def test_reference_posture_leaves_the_shells_as_built():
+    cfg = SledConfig(model=ModelOptions(shells="flex"), duration=0.001, settle=0.01)
+    sm = build(cfg)
+    d = mujoco.MjData(sm.model)
+    set_posture(sm.model, d, **cfg.posture())
+    # the skeleton's joints move into the posture; the shells' anchors and vertices stay as built
+    free = [j for j in range(sm.model.njnt) if sm.model.joint(j).name.endswith("_shell_anchor")
+            or "_shell_v" in sm.model.joint(j).name]
+    for j in free:
+        adr = sm.model.jnt_qposadr[j]
+        width = 7 if sm.model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE else 1
+        assert np.array_equal(d.qpos[adr:adr + width], sm.model.qpos0[adr:adr + width])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("posture", [dict(knee_deg=100.0), dict(hip_flexion_deg=75.0, knee_deg=100.0)])
+def test_small_female_flex_shells_do_not_diverge(posture):
+    """Diverged on main (mjWARN_BADQACC in the gracilis shell: t = 0.0741 s at knee 100, in the settle at hip 75 +
+    knee 100); ~15 s each."""
+    r = run(build(_f05(duration=0.1, **posture)))
+    assert np.all(np.isfinite(r.channels["femur_l_mid_axial_N"]))
