@@ -10,10 +10,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from kth import paths
-from kth.errors import KthError
-
-#: Exit status of ``kth sweep`` when it finished but cases of the sweep failed (2 is bad input, as for every command).
-EXIT_FAILED_CASES = 3
+from kth.errors import EXIT_FAILED_CASES, KthError, SimulationError
 
 
 def _cmd_muscles(args: argparse.Namespace) -> int:
@@ -574,14 +571,37 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: A failed run's record in its output folder: the error and the state where it failed (SimulationError.state).
+FAILURE_RECORD = "failure.json"
+
+
+def _write_failure_record(args: argparse.Namespace, e: SimulationError) -> Path | None:
+    """Write a run command's failure record (FAILURE_RECORD) into its ``--out`` folder; its path, or None for a
+    command without one."""
+    import json
+
+    out = getattr(args, "out", None)
+    if args.command not in ("sled", "impact", "compare") or not out:
+        return None
+    path = Path(out) / FAILURE_RECORD
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"command": args.command, "error": str(e), "exit_status": e.exit_status,
+                                "state": e.state}, indent=1))
+    return path
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``kth`` console script."""
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
     except KthError as e:
-        print(f"kth {args.command}: error: {e}", file=sys.stderr)
-        return 2
+        msg = str(e)
+        if isinstance(e, SimulationError):
+            record = _write_failure_record(args, e)
+            msg += f" (failure record: {record})" if record else ""
+        print(f"kth {args.command}: error: {msg}", file=sys.stderr)
+        return e.exit_status  # kth.errors: 2 bad input, 4 diverged, 5 unseated
 
 
 if __name__ == "__main__":

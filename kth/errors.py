@@ -5,9 +5,21 @@ from __future__ import annotations
 import re
 from collections.abc import Mapping
 
+#: Exit statuses of the ``kth`` command, the one table of them (``KthError.exit_status`` picks a failure's):
+#: 0 done; 2 bad input (a ConfigError: nothing ran); 3 a sweep finished with failed cases (their records in its
+#: ``failed/``); 4 a run diverged (SimulationError: its failure record, ``failure.json``, in the output folder);
+#: 5 the settle ended in a state no occupant can sit in (UnseatedError: the same record).
+EXIT_BAD_INPUT = 2
+EXIT_FAILED_CASES = 3
+EXIT_DIVERGED = 4
+EXIT_UNSEATED = 5
+
 
 class KthError(Exception):
     """Base class for every error kth raises on purpose."""
+
+    #: The ``kth`` command's exit status when this error ends it.
+    exit_status: int = EXIT_BAD_INPUT
 
 
 class ConfigError(KthError, ValueError):
@@ -22,9 +34,19 @@ class SimulationError(KthError, RuntimeError):
             ``warnings``), where the run knows it; empty otherwise.
     """
 
+    exit_status = EXIT_DIVERGED
+
     def __init__(self, message: str, state: dict | None = None) -> None:
         super().__init__(message)
         self.state: dict = dict(state or {})
+
+
+class UnseatedError(SimulationError):
+    """The settle ended in a state no occupant can sit in (kth.scenarios.seated): the pelvis off the seat, a knee far
+    from where the posture put it, a femur pre-load of tens of kN, a contact pushed through; no crash was run.
+    ``state``: the state at the settle's end."""
+
+    exit_status = EXIT_UNSEATED
 
 
 def renamed(e: ConfigError, names: Mapping[str, str]) -> ConfigError:
