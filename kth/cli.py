@@ -10,7 +10,18 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from kth import paths
-from kth.errors import EXIT_FAILED_CASES, KthError, SimulationError
+from kth.errors import EXIT_FAILED_CASES, ConfigError, KthError, SimulationError, renamed
+
+#: The option of each config field (SledConfig, ImpactConfig, ModelOptions) whose value the commands of
+#: _CONFIG_COMMANDS take from the command line: their config errors name the option (kth.errors.renamed).
+_OPTIONS: dict[str, str] = {
+    **{f: "--" + f.replace("_", "-") for f in (
+        "preset", "pulse", "gap", "bolster", "law", "shells", "duration", "settle", "settle_max", "timestep",
+        "symmetric", "pedal", "settle_timestep", "occupant", "stature_m", "mass_kg", "hip_flexion_deg",
+        "hip_adduction_deg", "knee_deg", "activation", "speed", "mass", "pad", "knee_contact", "side")},
+    "parameter_set": "--set", "activation_profile": "--profile", "seat_back": "--no-seat-back",
+}
+_CONFIG_COMMANDS = ("sled", "compare", "impact")
 
 
 def _cmd_muscles(args: argparse.Namespace) -> int:
@@ -133,8 +144,10 @@ def _sled_config(args: argparse.Namespace, activation: str):
     """The SledConfig of the sled options (``_add_sled_options``) and one activation set."""
     from kth.body.model import ModelOptions
     from kth.scenarios.sled import SledConfig
+    from kth.scenarios.sled.config import check_timestep
     from kth.scenarios.sled.pulse import parse_pulse
 
+    check_timestep(args.timestep, "--timestep")  # the sled's few, before ModelOptions states its wider range
     model = ModelOptions(parameter_set=args.set, law=args.law, shells=args.shells, timestep=args.timestep,
                          lump_vasti=args.lump_vasti, occupant=_subject(args))
     return SledConfig(preset=args.preset, activation=activation, pulse=parse_pulse(args.pulse) if args.pulse else None,
@@ -170,10 +183,11 @@ def _add_subject_options(p: argparse.ArgumentParser) -> None:
 
 
 def _progress(label: str):
-    def show(frac: float) -> None:
-        n = int(frac * 30)
-        print(f"\r  {label:10s} [{'#' * n}{'.' * (30 - n)}] {100 * frac:5.1f}%", end="", flush=True)
-    return show
+    """A run's progress line on stderr (kth.progress.ProgressLine: redrawn on a terminal, tenths in a log)."""
+    from kth.progress import ProgressLine, bar_text
+
+    line = ProgressLine()
+    return lambda frac: line.show(frac, f"  {label:10s} {bar_text(frac)} {100 * frac:5.1f}%")
 
 
 def _cmd_sled(args: argparse.Namespace) -> int:
@@ -192,7 +206,6 @@ def _cmd_sled(args: argparse.Namespace) -> int:
     sm = sled.build(config)
     run = sled.run(sm, progress=_progress(config.activation_set().name),
                    record_frames=args.rerun_every if keep_frames else 0)
-    print()
     out = Path(args.out)
     summary = sled_outputs.write_run(out, run)
     if keep_frames:
@@ -287,6 +300,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from kth import sweeps
     from kth.sweeps import run as sweep_run
+    from kth.sweeps import validate
 
     sw = sweeps.load_sweep(paths.input_file(args.sweep, "sweep"))  # validated before anything runs
     paths.output_dir(args.out)
@@ -296,11 +310,14 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         raise KthError(f"--workers must be >= 1, got {args.workers}")
     if args.limit is not None and args.limit < 1:
         raise KthError(f"--limit must be >= 1, got {args.limit}")
+    validate.check_sweep(sw, args.backend)  # every configuration of the grid, before the estimate and the run
     cases = list(sw.cases())[:args.limit]
-    workers = args.workers or os.cpu_count() or 1
+    workers = 1 if args.backend == "serial" else args.workers or os.cpu_count() or 1
     eta = sweep_run.estimate_s(cases, args.backend, workers)
+    on = {"serial": "serially in this process", "rollout": f"on {workers} thread(s)"}.get(
+        args.backend, f"on {workers} worker(s)" if args.workers or args.backend != "ray" else "on the cluster's CPUs")
     print(f"sweep {sw.name}: {len(cases)} cases, roughly {sweep_run.format_duration(eta)} with --backend "
-          f"{args.backend} on {workers} worker(s) (cases already in {args.out} are skipped)", flush=True)
+          f"{args.backend} {on} (cases already in {args.out} are skipped)", flush=True)
     if len(cases) > sweep_run.LARGE_SWEEP_CASES and sw.max_cases is None and not args.yes:
         raise KthError(f"{len(cases)} cases is more than {sweep_run.LARGE_SWEEP_CASES}: pass --yes to start, or set "
                        "[sweep] max_cases in the sweep file")
@@ -596,6 +613,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return args.func(args)
     except KthError as e:
+        if isinstance(e, ConfigError) and args.command in _CONFIG_COMMANDS:
+            e = renamed(e, _OPTIONS)  # their configs' fields came from these options
         msg = str(e)
         if isinstance(e, SimulationError):
             record = _write_failure_record(args, e)

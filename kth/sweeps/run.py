@@ -5,7 +5,6 @@ from __future__ import annotations
 import itertools
 import math
 import os
-import sys
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -13,6 +12,7 @@ from pathlib import Path
 
 from kth import paths
 from kth.errors import ConfigError
+from kth.progress import ProgressLine, bar_text
 from kth.sweeps import folder, integrity, validate
 from kth.sweeps.backends import _iter_local, _iter_ray, _iter_rollout, _iter_serial
 from kth.sweeps.case import Case
@@ -81,11 +81,12 @@ class SweepStats:
 
 
 class _Progress:
-    """A one-line progress bar with rate and ETA on stderr."""
+    """A progress line with rate and ETA on stderr (kth.progress.ProgressLine: no redraws in a log)."""
 
     def __init__(self, total: int, done: int, enabled: bool) -> None:
         self.total, self.start_done, self.done, self.failed = total, done, done, 0
         self.enabled, self.t0 = enabled, time.monotonic()
+        self.line = ProgressLine()
 
     def update(self, ok: bool) -> None:
         self.done += 1
@@ -97,16 +98,11 @@ class _Progress:
         rate = n / dt if dt > 0 else 0.0
         eta = (self.total - self.done) / rate if rate > 0 else float("inf")
         frac = self.done / self.total if self.total else 1.0
-        bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
-        eta_s = format_duration(eta)
-        sys.stderr.write(f"\r  sweep [{bar}] {self.done}/{self.total} ({self.failed} failed) "
-                         f"{rate:.2f} cases/s, ETA {eta_s}")
-        sys.stderr.flush()
+        self.line.show(frac, f"  sweep {bar_text(frac)} {self.done}/{self.total} ({self.failed} failed) "
+                             f"{rate:.2f} cases/s, ETA {format_duration(eta)}")
 
     def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
+        self.line.close()
 
 
 def run_sweep(sweep: Sweep, out: str | Path, *, workers: int | None = None, backend: str = "local",

@@ -201,13 +201,12 @@ def parse_sweep(text: str, *, name: str = "sweep") -> Sweep:
     from kth.body.musculature import MODEL_PARAMETER_SETS, SHELL_MODES
     from kth.muscles.actuation import LAWS
     from kth.scenarios.sled import (
-        SUPPORTED_TIMESTEPS,
         SledConfig,
         check_settle_timestep,
         model_muscles,
         presets,
     )
-    from kth.scenarios.sled.config import ACTIVATION_PROFILES, BOLSTER_KINDS
+    from kth.scenarios.sled.config import ACTIVATION_PROFILES, BOLSTER_KINDS, check_timestep
 
     try:
         doc = tomllib.loads(text)
@@ -223,10 +222,7 @@ def parse_sweep(text: str, *, name: str = "sweep") -> Sweep:
     if preset not in presets():
         raise ConfigError(f"sweep.preset: unknown preset {preset!r}; valid presets: {', '.join(presets())}")
     pr = presets()[preset]
-    timestep = _number(sw.get("timestep", 1e-4), "sweep.timestep")
-    if not any(math.isclose(timestep, t) for t in SUPPORTED_TIMESTEPS):
-        raise ConfigError(f"sweep.timestep {timestep!r} s is not supported; valid: "
-                          f"{', '.join(f'{t:g}' for t in SUPPORTED_TIMESTEPS)}")
+    timestep = check_timestep(_number(sw.get("timestep", 1e-4), "sweep.timestep"), "sweep.timestep")
     segs = sw.get("shell_segments", 2)
     if isinstance(segs, bool) or not isinstance(segs, int) or not 1 <= segs <= 12:
         raise ConfigError(f"sweep.shell_segments must be an integer in [1, 12], got {segs!r}")

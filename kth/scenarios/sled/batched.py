@@ -264,7 +264,7 @@ def unsupported(config) -> tuple[str, object, str] | None:
     rollout`` checks every case with it before the first runs, kth.sweeps.validate)."""
     if config.bolster_kind != "plate":
         return ("bolster", config.bolster_kind,
-                "runs the plate bolster only (its C callbacks hold the plate's foam law, not the knee tissue's)")
+                "runs the plate bolster only (its C callbacks hold the plate's crush law, not the knee tissue's)")
     if config.pedal:
         return "pedal", config.pedal, "runs the toe pan only (no pedal, footrest or their channels)"
     if config.activation_profile != "pre":

@@ -192,9 +192,7 @@ class SledConfig:
                               f"{self.posture_deg(k):g} deg differs from its {self.reference_posture_deg(k):g}")
         if self.bolster is None:  # resolved against the preset, so that to_dict/from_dict is lossless
             object.__setattr__(self, "bolster", self.bolster_kind)
-        if not any(math.isclose(self.model.timestep, t) for t in SUPPORTED_TIMESTEPS):
-            raise ConfigError(f"timestep {self.model.timestep!r} s is not supported; valid: "
-                              f"{', '.join(f'{t:g}' for t in SUPPORTED_TIMESTEPS)}")
+        check_timestep(self.model.timestep)
         if not self.model.free_pelvis:
             raise ConfigError("the sled needs a free pelvis (model.free_pelvis=True)")
         if tuple(self.model.sides) != SIDES:
@@ -422,6 +420,15 @@ def check_feet(c: SledConfig) -> None:
             raise ConfigError(f"settle {c.settle_s:g} s: the braking profile reaches its level at {on:g} s (driver "
                               f"reaction and ramp) and must hold it over the {PRELOAD_WINDOW:g} s pre-load window "
                               f"before the pulse; use a settle >= {on + PRELOAD_WINDOW:g} s")
+
+
+def check_timestep(value: float, name: str = "timestep") -> float:
+    """``value`` as the sled's timestep [s]: one of SUPPORTED_TIMESTEPS (ModelOptions takes a range; the sled
+    these). ConfigError naming ``name`` (the field as the caller knows it)."""
+    if not any(math.isclose(value, t) for t in SUPPORTED_TIMESTEPS):
+        raise ConfigError(f"{name} {value!r} s is not supported; valid: "
+                          f"{', '.join(f'{t:g}' for t in SUPPORTED_TIMESTEPS)}")
+    return float(value)
 
 
 def check_settle_timestep(value: Any, timestep: float, name: str = "settle_timestep") -> float:

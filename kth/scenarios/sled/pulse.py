@@ -461,7 +461,10 @@ def parse_pulse(text: str, *, where: str = "--pulse") -> Pulse:
     keys = PULSE_SHAPES[kind]
     if len(nums) != len(keys):
         raise ConfigError(f"{where}: pulse {text!r}: use {forms[kind]}")
-    return make_pulse({"shape": kind, **dict(zip(keys, nums))}, where=where)
+    try:
+        return make_pulse({"shape": kind, **dict(zip(keys, nums))}, where=where)
+    except ConfigError as e:  # a parameter's own name (duration) would read as another option's (--duration)
+        raise ConfigError(f"{where} {text}: the pulse's {e}") from None
 
 
 def nb0221_pulse() -> HalfSine:

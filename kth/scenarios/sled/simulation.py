@@ -332,6 +332,8 @@ def run(sm: SledModel, *, record_frames: int = 0, progress: Callable[[float], No
         if step < n_total:
             impulse = impulse + restraint_force(sm, data) * dt
         row += 1
+    if progress:
+        progress(1.0)  # the steps above report every 200th: the last report is the run's end
     ch = assemble_channels(sm, t_rec, axial=axial, moment=moment, hip=hip, bolster_N=bol_f, bolster_crush_m=bol_c,
                            tension=tension, pelvis_x=pel_x, pelvis_v=pel_v, feet=feet)
     momentum = ground_momentum(sm, t_rec, p_occ, imp)
