@@ -712,7 +712,7 @@ def wrap_attribution(posed: dict[str, Posed], stats: FdStats, t16: Table) -> lis
             "all on wrapped paths: OpenSim's computeMomentArm and the derivative of OpenSim's own wrapped length "
             "disagree there, by up to "
             f"{max(stats.by_muscle[(key, m)][0] for m in wrapped) * 1e3:.2f} mm. The two worst cases: "
-            + "; ".join(checks) + ". Both are inside issue 14's 2 mm / 10 % tolerance."]
+            + "; ".join(checks) + ". Both are inside kth's 2 mm / 10 % tolerance."]
 
 
 def passive_curves(p: Posed, muscles: Iterable[str]) -> dict[str, tuple[float, ...]]:

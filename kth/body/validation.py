@@ -184,11 +184,11 @@ PUBLISHED_CSV = "opensim_moment_arms.csv"
 #: Moment-arm columns of the reference, per kth coordinate.
 ARM_COLUMNS = {"hip_flexion": "ma_hip_flexion_m", "hip_adduction": "ma_hip_adduction_m",
                "hip_rotation": "ma_hip_rotation_m", "knee_angle": "ma_knee_angle_m"}
-#: Issue 14's tolerances: moment arms within 10 % or 2 mm, whichever is larger; lengths within 5 mm.
+#: kth's geometry tolerances against OpenSim: moment arms within 10 % or 2 mm, whichever is larger; lengths within 5 mm.
 ARM_REL_TOL = 0.10
 ARM_ABS_TOL = 2e-3
 LENGTH_TOL = 5e-3
-#: The seated range (deg) where the tolerances must hold everywhere (issue 14): hip 60-110, knee 60-120.
+#: The seated range (deg) where the tolerances must hold everywhere: hip 60-110, knee 60-120.
 SEATED_RANGE = {"hip_flexion": (60.0, 110.0), "knee_angle": (60.0, 120.0)}
 #: The reference model each kth parameter set's geometry is compared with, and the model of any muscle that model
 #: lacks (Rajagopal has no pectineus: kth takes it from gait2392, kth/data/paths_gait2392.csv).

@@ -25,7 +25,8 @@ from kth.versions import versions
 SUPPORTED_TIMESTEPS: tuple[float, ...] = (1e-4, 5e-5, 2.5e-5)
 #: How much of the settle phase is recorded before the pulse [s]: the pre-load window (10 ms) and margin.
 RECORD_BEFORE = 0.05
-#: Pre-load window: the femur axial force averaged over the last 10 ms before the pulse (issue definition).
+#: Pre-load window: the femur axial force averaged over the last 10 ms before the pulse (kth's definition of the
+#: muscles' static load before the crash).
 PRELOAD_WINDOW = 0.010
 #: Drift window: the pre-load's trend (least-squares slope of the midshaft axial force) is fitted over the last 40 ms
 #: before the pulse, the recorded settle less a 10 ms margin, to tell a settled case from one still moving.
