@@ -66,6 +66,8 @@ def _placement_error(config: Any) -> str | None:
             _PLACED[key] = None
         except ConfigError as e:
             _PLACED[key] = str(e)
+        except Exception:  # noqa: BLE001 - a fault of the scene, not of the input: its cases record it when they run
+            _PLACED[key] = None
     return _PLACED[key]
 
 
@@ -75,7 +77,8 @@ def check_sweep(sweep: Sweep, backend: str) -> int:
     Each combination of the grid's axes builds its SledConfig (every field's validation), ``backend`` runs it
     (``backend_refusal``) and its scene can be placed (the posture checks of kth.scenarios.sled.scene: the knees
     clear each other, the seat and the bolsters); the activation sets are the spec's own (kth.sweeps.spec). The scene
-    is assembled once per distinct placement (~0.3 s each, rigid model), not once per case.
+    is assembled once per distinct placement (~0.3 s each, rigid model), not once per case. The whole grid is
+    checked, ``--limit`` or not: a grid that cannot run is refused before its first case.
 
     Raises:
         ConfigError: One line naming the sweep file's key (and the grid point) of the first configuration that fails.
