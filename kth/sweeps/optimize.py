@@ -8,7 +8,14 @@ the folder's Parquet store (``DIR/evaluations/``, one part per evaluation, atomi
 sweep's), keyed by a hash of its run: a killed search replays CMA-ES from its seed, takes every evaluation already
 stored instead of running it again, and goes on, with no evaluation repeated or lost. The thesis's sets and the
 measured sets run on the same sled as references. Outputs: ``best.json``, ``history.csv``, ``convergence.png`` and
-``report.md``.
+``report.md``, computed from the stored evaluations in generation order: a resumed search writes the files an
+uninterrupted one does.
+
+The store is checked before it is trusted, under the sweep store's rules (kth.sweeps.integrity): each part is read
+whole and must hold one row of ``evaluations_schema()`` whose SHA-256 (``row_sha256``, over every field but its
+timing) matches, whose id is its file's and which this search wrote (``search``, the hash of ``optimize.json``);
+any other part is moved to ``DIR/quarantine/`` with a one-line message, and its evaluation runs again. A folder holds
+one search (``optimize.json``) and nothing of another kind.
 """
 
 from __future__ import annotations
@@ -16,21 +23,27 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import sys
 import time
 import tomllib
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from kth import paths
 from kth.body.anatomy import SIDES
 from kth.body.model import ModelOptions
 from kth.errors import ConfigError, SimulationError
 from kth.muscles.activation_sets import MEASURED_SETS, THESIS_SETS, ActivationSet, activation_set
-from kth.sweeps.store import _atomic_write
+from kth.sweeps import integrity
+from kth.sweeps.store import QUARANTINE_DIR, _atomic_write, writer_lock
+
+if TYPE_CHECKING:
+    import pyarrow as pa
 
 #: Injury measures a search can minimise: the larger femur's Kuppa 2001 AIS2+ probability, or its CFC 600 peak [N].
 OBJECTIVES: tuple[str, ...] = ("kuppa_ais2", "peak_femur_N")
@@ -40,6 +53,12 @@ PENALTY: dict[str, float] = {"kuppa_ais2": 1.0, "peak_femur_N": 1.0e5}
 #: The penalised value of a run that failed (diverged).
 FAILED_VALUE: dict[str, float] = {k: 3.0 * v for k, v in PENALTY.items()}
 EVAL_DIR = "evaluations"
+#: The search's manifest: the spec a folder's evaluations belong to.
+MANIFEST = "optimize.json"
+#: What a search folder holds (a folder without a manifest that holds anything else is not a search's).
+KNOWN = {MANIFEST, ".lock", EVAL_DIR, QUARANTINE_DIR, "best.json", "history.csv", "convergence.png", "report.md"}
+#: Columns of an evaluation that vary from run to run of it (its timing): outside its checksum and best.json.
+NONDETERMINISTIC = ("wall_s",)
 _OPT_KEYS = {"objective", "muscles", "tie_sides", "bounds", "evaluations", "batch", "sigma0", "x0", "seed",
              "min_pedal_N"}
 _SLED_KEYS = {"preset", "pedal", "activation_profile", "shells", "law", "parameter_set", "duration", "settle",
@@ -97,11 +116,11 @@ def load_spec(path: str | Path) -> OptimizeSpec:
     """Read and validate a search spec (TOML: ``[optimize]`` and ``[sled]``); errors name the field."""
     from kth.scenarios.sled import SledConfig, model_muscles
 
-    p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"optimize spec {str(p)!r} does not exist")
+    p = paths.input_file(path, "optimize spec")
     try:
         d = tomllib.loads(p.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as e:
+        raise ConfigError(f"optimize spec: {p} cannot be read ({e})") from None
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"optimize spec {p.name}: not valid TOML ({e})") from None
     for k in d:
@@ -112,9 +131,9 @@ def load_spec(path: str | Path) -> OptimizeSpec:
         for k in sec:
             if k not in keys:
                 raise ConfigError(f"{name}.{k}: unknown field; valid: {', '.join(sorted(keys))}")
-    model = ModelOptions(shells=sl.get("shells", "none"), law=sl.get("law", "thesis"),
-                         parameter_set=sl.get("parameter_set", "thesis"), timestep=sl.get("timestep", 1e-4))
     try:
+        model = ModelOptions(shells=sl.get("shells", "none"), law=sl.get("law", "thesis"),
+                             parameter_set=sl.get("parameter_set", "thesis"), timestep=sl.get("timestep", 1e-4))
         base = SledConfig(preset=sl.get("preset", "nb0221"), pedal=sl.get("pedal", False),
                           activation_profile=sl.get("activation_profile", "pre"), model=model,
                           duration=sl.get("duration"), settle=sl.get("settle"),
@@ -204,23 +223,140 @@ def penalised(row: Mapping, spec: OptimizeSpec) -> float:
     return float(row["objective"]) + PENALTY[spec.objective] * deficit
 
 
-def _read_store(out: Path) -> dict[str, dict]:
-    import pyarrow.parquet as pq
+def evaluations_schema() -> pa.Schema:
+    """The pyarrow schema of an evaluation part (fixed: a part with other columns is not one)."""
+    import pyarrow as pa
 
+    f64, s, b, i64 = pa.float64(), pa.string(), pa.bool_(), pa.int64()
+    return pa.schema([("eval_id", s), ("search", s), ("kind", s), ("label", s), ("generation", i64), ("index", i64),
+                      ("levels_json", s), ("status", s), ("error", s), ("objective", f64), ("kuppa_ais2", f64),
+                      ("peak_femur_N", f64), ("pedal_pre_N", f64), ("wall_s", f64), ("penalised", f64),
+                      ("feasible", b), ("row_sha256", s)])
+
+
+def row_sha256(row: Mapping) -> str:
+    """SHA-256 of an evaluation's fields but its timing and this checksum, as JSON (floats by repr: one changed bit
+    changes it)."""
+    d = {k: row[k] for k in evaluations_schema().names if k not in (*NONDETERMINISTIC, "row_sha256")}
+    return hashlib.sha256(json.dumps(d, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+def search_id(manifest: str) -> str:
+    """A search's id: the first 16 hex digits of the SHA-256 of its manifest (``optimize.json``) as canonical JSON."""
+    text = json.dumps(json.loads(manifest), sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _part_name(eval_id: str) -> str:
+    return f"part-{eval_id}.parquet"
+
+
+def check_evaluations(out: Path, search: str, *, quarantine: bool = True) -> tuple[dict[str, dict],
+                                                                                 integrity.StoreCheck]:
+    """The stored evaluations of the search ``search`` in folder ``out`` that pass the check (by id), and what failed.
+
+    A part must read whole (kth.sweeps.integrity.read_part) as one row of ``evaluations_schema()``, its checksum must
+    match its fields (an edited objective does not), its id must be its file's and ``search`` must have written it.
+    A part that fails is moved to ``out/quarantine/`` (unless not ``quarantine``); its evaluation is not done."""
+    res = integrity.StoreCheck()
     rows: dict[str, dict] = {}
-    for f in sorted((out / EVAL_DIR).glob("part-*.parquet")):
-        for r in pq.read_table(f).to_pylist():
+    d = out / EVAL_DIR
+    for p in sorted(d.glob("part-*.parquet")) if d.is_dir() else []:
+        try:
+            t = integrity.read_part(p, evaluations_schema(), "evaluations")
+        except Exception as e:  # noqa: BLE001 - any failure to read a part whole means it is damaged
+            why = f"not a whole evaluation part ({integrity.describe(e)})"
+            try:
+                import pyarrow.parquet as pq
+
+                if "row_sha256" not in pq.read_schema(p).names and "eval_id" in pq.read_schema(p).names:
+                    why = "written by a kth before evaluations carried checksums: it cannot be checked"
+            except Exception:  # noqa: BLE001, S110 - unreadable: the first reason stands
+                pass
+            res.reject(out, p, why, quarantine=quarantine)
+            continue
+        r = t.to_pylist()[0] if t.num_rows == 1 else None
+        if r is None:
+            why = f"holds {t.num_rows} rows, not one evaluation"
+        elif r["row_sha256"] != row_sha256(r):
+            why = "its values do not match its checksum (edited or damaged)"
+        elif p.name != _part_name(r["eval_id"]):
+            why = f"holds evaluation {r['eval_id']}, not its file name's"
+        elif r["search"] != search:
+            why = f"written by another search ({r['search']}, not this folder's {search})"
+        else:
             rows[r["eval_id"]] = r
-    return rows
+            continue
+        res.reject(out, p, why, quarantine=quarantine)
+    return rows, res
+
+
+def _read_store(out: Path) -> dict[str, dict]:
+    """The folder's stored evaluations that pass the check, by id (read only: nothing is moved)."""
+    return check_evaluations(out, search_id((out / MANIFEST).read_text(encoding="utf-8")), quarantine=False)[0]
 
 
 def _write_row(out: Path, row: Mapping) -> None:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    table = pa.Table.from_pylist([dict(row)])
-    _atomic_write(out / EVAL_DIR / f"part-{row['eval_id']}.parquet",
+    table = pa.Table.from_pylist([dict(row)], schema=evaluations_schema())
+    _atomic_write(out / EVAL_DIR / _part_name(row["eval_id"]),
                   lambda tmp: pq.write_table(table, tmp, compression="zstd"), fsync=True)
+
+
+def history(generations: Sequence[Sequence[Mapping]]) -> list[dict]:
+    """history.csv's rows from the evaluations of each generation, in order: ``best_feasible_so_far`` is the best
+    feasible objective of that generation and the earlier ones (never a later one's), NaN until one is feasible."""
+    rows, best, n = [], math.nan, 0
+    for gen, evals in enumerate(generations):
+        n += len(evals)
+        for r in evals:
+            v = r["objective"]
+            if r["feasible"] and math.isfinite(v) and (math.isnan(best) or v < best):
+                best = v
+        pen = [r["penalised"] for r in evals]
+        rows.append({"generation": gen, "evaluations": n, "best_penalised": min(pen),
+                     "mean_penalised": float(np.mean(pen)), "best_feasible_so_far": best})
+    return rows
+
+
+def _best(generations: Sequence[Sequence[Mapping]]) -> dict | None:
+    """The search's optimum: its first feasible candidate (generation order) of the least objective."""
+    best: dict | None = None
+    for evals in generations:
+        for r in evals:
+            if r["feasible"] and math.isfinite(r["objective"]) and (best is None or r["objective"] < best["objective"]):
+                best = dict(r)
+    return best
+
+
+def _claim(out: Path, manifest: str) -> None:
+    """Check that ``out`` may hold this search (``manifest``: its optimize.json), reading only.
+
+    Raises:
+        ConfigError: (naming --out) a folder without a manifest that holds files a search does not write (a sweep's,
+            a run's, anyone's), a damaged manifest, or another search's.
+    """
+    p = out / MANIFEST
+    if not p.exists():
+        foreign = sorted(q.name for q in out.iterdir() if q.name not in KNOWN) if out.is_dir() else []
+        if foreign:
+            raise ConfigError(f"--out: {out} holds files that are not a kth search's ({', '.join(foreign[:5])}): "
+                              "name a new or empty folder, or a search's")
+        return
+    try:
+        held = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        held, why = None, f"{type(e).__name__}: {e}"
+    else:
+        why = "not a kth search's manifest"
+    if not (isinstance(held, dict) and set(held) == {"spec", "base"}
+            and all(isinstance(v, dict) for v in held.values())):
+        raise ConfigError(f"--out: {p} is damaged ({why}); move it away to resume this search into {out} (each stored "
+                          "evaluation is checked on its own), or use a new --out")
+    if held != json.loads(manifest):
+        raise ConfigError(f"--out: {out} holds another search ({p} is not this spec's); use a new --out")
 
 
 def _config(spec: OptimizeSpec, name: str, levels: Mapping[tuple[str, str], float]) -> dict:
@@ -233,26 +369,51 @@ BACKENDS: tuple[str, ...] = ("local", "serial", "ray")
 
 
 def run_search(spec: OptimizeSpec, out: str | Path, *, workers: int = 1, backend: str = "local",
-               address: str | None = None, log: Callable[[str], None] = print) -> dict:
-    """Run (or resume) a search into ``out``; returns the best feasible evaluation (None if none is feasible).
+               address: str | None = None, log: Callable[[str], None] = print,
+               warn: Callable[[str], None] = lambda m: print(f"kth optimize: {m}", file=sys.stderr)) -> dict:
+    """Run (or resume) a search into ``out``; returns the best feasible evaluation (empty if none is feasible).
 
     The backend changes where a batch's evaluations run, not what they give: each is a deterministic sled run, stored
-    as it finishes, and CMA-ES is told the batch's values in the order it asked for them."""
+    as it finishes, and CMA-ES is told the batch's values in the order it asked for them. ``log`` gets a progress line
+    per generation; ``warn`` one line per damaged file found in the store (quarantined; its evaluation runs again).
+    A last batch that ``evaluations`` cuts short runs its first candidates only: it is never told to CMA-ES (the
+    search ends with it), so those are the candidates an uninterrupted search asks for, on any resume.
+
+    Raises:
+        ConfigError: A bad backend or worker count, or an ``out`` that may not hold this search (``_claim``), before
+            anything is written.
+    """
     import cma
 
     if backend not in BACKENDS:
         raise ConfigError(f"--backend: must be one of {', '.join(BACKENDS)}, got {backend!r}")
     if not (isinstance(workers, int) and workers >= 1):
         raise ConfigError(f"--workers: must be an integer >= 1, got {workers!r}")
-    out = Path(out)
-    (out / EVAL_DIR).mkdir(parents=True, exist_ok=True)
-    spec_file = out / "optimize.json"
-    fingerprint = json.dumps({"spec": {k: v for k, v in spec.__dict__.items() if k != "base"},
-                              "base": spec.base.to_dict()}, sort_keys=True)
-    if spec_file.exists() and spec_file.read_text(encoding="utf-8") != fingerprint:
-        raise ConfigError(f"{out}: holds another search (optimize.json differs); use a new --out")
-    _atomic_write(spec_file, fingerprint.encode())
-    done = _read_store(out)
+    out = paths.output_dir(out, "--out")
+    manifest = json.dumps({"spec": {k: v for k, v in spec.__dict__.items() if k != "base"},
+                           "base": spec.base.to_dict()}, sort_keys=True)
+    search = search_id(manifest)
+    _claim(out, manifest)  # before the folder, its lock or anything in it is written
+    out.mkdir(parents=True, exist_ok=True)
+    with writer_lock(out, "search", [out / EVAL_DIR]):
+        _claim(out, manifest)  # again: another search may have claimed it before this one held the lock
+        if not (out / MANIFEST).exists():
+            _atomic_write(out / MANIFEST, manifest.encode(), fsync=True)
+        (out / EVAL_DIR).mkdir(exist_ok=True)
+        done, check = check_evaluations(out, search)
+        for m in check.messages():
+            warn(f"{m}; its evaluation runs again when the search reaches it")
+        generations, refs = _search(spec, out, search, done, cma, workers=workers, backend=backend, address=address,
+                                    log=log)
+        best = _best(generations)
+        _write_outputs(out, spec, best, history(generations), refs)
+    return best or {}
+
+
+def _search(spec: OptimizeSpec, out: Path, search: str, done: dict[str, dict], cma: Any, *, workers: int,
+            backend: str, address: str | None, log: Callable[[str], None]) -> tuple[list[list[dict]], list[dict]]:
+    """The search's loop: the references, then CMA-ES generation by generation, each evaluation taken from ``done``
+    (the checked store) or run and stored; returns each generation's evaluations and the references'."""
     pool = None
     ray_task, ray_started = None, False
     if backend == "ray":
@@ -279,9 +440,10 @@ def run_search(spec: OptimizeSpec, out: str | Path, *, workers: int = 1, backend
 
         def store(i: str, r: dict) -> None:
             c, x = todo[i]
-            row = {"eval_id": i, **x, "levels_json": json.dumps(c["levels"]), **r}
+            row = {"eval_id": i, "search": search, **x, "levels_json": json.dumps(c["levels"]), **r}
             row["penalised"] = penalised(row, spec)
             row["feasible"] = bool(r["status"] == "ok" and r["pedal_pre_N"] >= spec.min_pedal_N)
+            row["row_sha256"] = row_sha256(row)
             _write_row(out, row)
             done[i] = row
 
@@ -303,34 +465,30 @@ def run_search(spec: OptimizeSpec, out: str | Path, *, workers: int = 1, backend
         return [done[i] for i, _, _ in items]
 
     try:
-        refs = [(n, activation_set(n)) for n in THESIS_SETS + MEASURED_SETS]
         ref_items = []
-        for n, a in refs:
-            c = _config(spec, n, a.levels)
+        for n in THESIS_SETS + MEASURED_SETS:
+            c = _config(spec, n, activation_set(n).levels)
             ref_items.append((eval_id(c), c, {"kind": "reference", "label": n, "generation": -1, "index": 0}))
         ref_rows = run_batch(ref_items)
         es = cma.CMAEvolutionStrategy([spec.x0] * len(spec.variables), spec.sigma0,
                                       {"bounds": [list(spec.lower), list(spec.upper)], "popsize": spec.batch,
                                        "seed": spec.seed, "verbose": -9})
-        history, n_eval, gen = [], 0, 0
+        generations: list[list[dict]] = []
+        n_eval = 0
         while n_eval < spec.evaluations:
             xs = es.ask()
             items = []
-            for j, x in enumerate(xs):
-                c = _config(spec, f"cma_g{gen}_{j}", spec.levels(x))
-                items.append((eval_id(c), c, {"kind": "candidate", "label": f"g{gen}_{j}", "generation": gen,
-                                              "index": j}))
+            for j, x in enumerate(xs[:spec.evaluations - n_eval]):
+                c = _config(spec, f"cma_g{len(generations)}_{j}", spec.levels(x))
+                items.append((eval_id(c), c, {"kind": "candidate", "label": f"g{len(generations)}_{j}",
+                                              "generation": len(generations), "index": j}))
             rows = run_batch(items)
-            es.tell(xs, [r["penalised"] for r in rows])
+            if len(rows) == len(xs):
+                es.tell(xs, [r["penalised"] for r in rows])
             n_eval += len(rows)
-            feas = [r["objective"] for r in done.values() if r["kind"] == "candidate" and r["feasible"]]
-            history.append({"generation": gen, "evaluations": n_eval,
-                            "best_penalised": min(r["penalised"] for r in rows),
-                            "mean_penalised": float(np.mean([r["penalised"] for r in rows])),
-                            "best_feasible_so_far": min(feas) if feas else math.nan})
-            log(f"generation {gen}: {n_eval}/{spec.evaluations} evaluations, best feasible "
-                f"{history[-1]['best_feasible_so_far']:.4g}")
-            gen += 1
+            generations.append(rows)
+            log(f"generation {len(generations) - 1}: {n_eval}/{spec.evaluations} evaluations, best feasible "
+                f"{history(generations)[-1]['best_feasible_so_far']:.4g}")
     finally:
         if pool is not None:
             pool.shutdown()
@@ -338,10 +496,7 @@ def run_search(spec: OptimizeSpec, out: str | Path, *, workers: int = 1, backend
             import ray
 
             ray.shutdown()
-    cands = [r for r in done.values() if r["kind"] == "candidate" and r["feasible"]]
-    best = min(cands, key=lambda r: r["objective"]) if cands else None
-    _write_outputs(out, spec, best, history, ref_rows)
-    return best or {}
+    return generations, ref_rows
 
 
 def _write_outputs(out: Path, spec: OptimizeSpec, best: Mapping | None, history: list[dict],
@@ -350,8 +505,10 @@ def _write_outputs(out: Path, spec: OptimizeSpec, best: Mapping | None, history:
 
     from kth.results import jsonio
 
+    # the optimum without its timing: the same search gives the same file, however often it was killed
+    kept = {k: v for k, v in best.items() if k not in NONDETERMINISTIC} if best else None
     _atomic_write(out / "best.json", jsonio.dumps({"objective": spec.objective, "min_pedal_N": spec.min_pedal_N,
-                                                    "best": dict(best) if best else None}, indent=1).encode())
+                                                    "best": kept}, indent=1).encode())
     keys = ["generation", "evaluations", "best_penalised", "mean_penalised", "best_feasible_so_far"]
     text = ",".join(keys) + "\n" + "".join(",".join(f"{h[k]:.10g}" for k in keys) + "\n" for h in history)
     _atomic_write(out / "history.csv", text.encode())
