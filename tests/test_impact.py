@@ -13,7 +13,7 @@ from kth import cli
 from kth.body.knee_tissue import KneeTissue
 from kth.body.model import ModelOptions
 from kth.errors import ConfigError
-from kth.results import impact_outputs
+from kth.results import criteria, impact_outputs
 from kth.scenarios import impact
 
 #: A short, rigid-model run: 50 ms of settle, 30 ms of impact (about 1 s).
@@ -174,8 +174,8 @@ def test_summary_definitions(padded: impact.ImpactResult) -> None:
 
 
 def test_shape_measures_of_a_half_sine() -> None:
-    """Peak, 10-90 % loading rate and impulse of an analytic half-sine pulse F0 sin(pi t / T) (CFC 600, 0.1 ms
-    samples): 2 F0 T / pi and 0.8 F0 / ((asin 0.9 - asin 0.1) T / pi), within 1 %."""
+    """Peak, loading rate and impulse of an analytic half-sine pulse F0 sin(pi t / T) (CFC 600, 0.1 ms samples):
+    2 F0 T / pi and F0 sin(pi w / T) / w (the steepest window w, criteria.rise_10_90), within 1 % (the rate 3 %)."""
     f0, dur, dt = 5000.0, 0.010, 1e-4
     t = np.round(np.arange(-0.01, 0.04 + dt / 2, dt), 10)
     f = np.where((t >= 0) & (t <= dur), f0 * np.sin(np.pi * np.clip(t, 0, dur) / dur), 0.0)
@@ -190,8 +190,10 @@ def test_shape_measures_of_a_half_sine() -> None:
     s = impact_outputs.summarize(run, impact_outputs.filtered_channels(run))
     assert s["peak_force_N"] == pytest.approx(f0, rel=0.01)
     assert s["impulse_Ns"] == pytest.approx(2 * f0 * dur / np.pi, rel=0.01)
-    rate = 0.8 * f0 / ((math.asin(0.9) - math.asin(0.1)) * dur / math.pi) / 1000.0
-    assert s["loading_rate_N_per_ms"] == pytest.approx(rate, rel=0.01)
+    w = criteria.load_criteria_data()["shape"]["rate_window_s"]  # the steepest window starts the sine
+    rate = f0 * math.sin(math.pi * w / dur) / w / 1000.0
+    # the CFC 600 filter steepens the pulse's first window (its kink at t = 0) by 1.6 %
+    assert s["loading_rate_N_per_ms"] == pytest.approx(rate, rel=0.03)
     assert s["time_to_peak_s"] == pytest.approx(dur / 2, abs=2e-4)
 
 

@@ -54,9 +54,10 @@ def test_half_sine():
     t = np.arange(0.0, 0.06, dt)
     f = np.where((t > ts) & (t < ts + T), peak * np.sin(np.pi * (t - ts) / T), 0.0)
     r = criteria.rise_10_90(t, f)
-    rise = T / np.pi * (math.asin(0.9) - math.asin(0.1))
-    assert r.rise_time_s == pytest.approx(rise, rel=1e-4)
-    assert r.loading_rate_N_per_s == pytest.approx(0.8 * peak / rise, rel=1e-4)
+    w = criteria.load_criteria_data()["shape"]["rate_window_s"]  # the steepest window starts the sine
+    rate = peak * math.sin(np.pi * w / T) / w
+    assert r.loading_rate_N_per_s == pytest.approx(rate, rel=1e-4)
+    assert r.rise_time_s == pytest.approx(0.8 * peak / rate, rel=1e-4)
     assert criteria.compressive_impulse(t, f) == pytest.approx(2 * peak * T / np.pi, rel=1e-6)
     expect = [T * (1 - 2 * math.asin(lv / peak) / np.pi) for lv in LEVELS]
     assert criteria.cumulative_exceedance_duration(t, f, LEVELS) == pytest.approx(expect, rel=1e-5)
@@ -128,7 +129,9 @@ def test_rise_from_a_preload_baseline():
     f0, peak, t_rise = 1400.0, 9000.0, 0.002
     t, f = piecewise([0.0, 0.03, 0.03 + t_rise, 0.05, 0.06], [f0, f0, peak, peak, 0.0])
     plain = criteria.rise_10_90(t, f)
-    assert plain.t_low_s == t[0]  # 10 % of the peak lies below the pre-load: starts at t[0]
+    # the baseline sets the rise's step, not the rate: plain, the 9 kN step is covered at the 7.6 kN step's rate
+    assert plain.loading_rate_N_per_s == pytest.approx((peak - f0) / t_rise, rel=1e-9)
+    assert plain.rise_time_s == pytest.approx(0.8 * peak / ((peak - f0) / t_rise), rel=1e-9)
     r = criteria.rise_10_90(t, f, baseline_N=f0)
     assert r.rise_time_s == pytest.approx(0.8 * t_rise, rel=1e-9)
     assert r.loading_rate_N_per_s == pytest.approx((peak - f0) / t_rise, rel=1e-9)

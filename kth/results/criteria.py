@@ -346,15 +346,16 @@ def un_r94_femur(t: npt.ArrayLike, force_N: npt.ArrayLike) -> LimitCurveResult:
 
 @dataclass(frozen=True)
 class RiseResult:
-    """The 10-90 % rise of a force record to its peak, from a baseline F0.
+    """The rise of a force record to its peak, from a baseline F0 (rise_10_90's definition).
 
     Attributes:
         peak_N: Peak force (N); the rise is undefined (NaN below) when it does not exceed the baseline.
         time_of_peak_s: Time of the peak (s).
-        t_low_s: Time the force last rises through F0 + 10 % (peak - F0) before ``t_high_s`` (s).
-        t_high_s: Time the force first reaches F0 + 90 % (peak - F0) (s).
-        rise_time_s: ``t_high_s - t_low_s`` (s).
-        loading_rate_N_per_s: Mean slope over the rise, 0.8 (peak - F0) / rise time (N/s).
+        t_low_s: Time the equivalent ramp (the loading rate's line through the steepest window's middle) passes
+            F0 + 10 % (peak - F0) (s).
+        t_high_s: Time it passes F0 + 90 % (peak - F0) (s).
+        rise_time_s: ``t_high_s - t_low_s`` = 0.8 (peak - F0) / loading rate (s).
+        loading_rate_N_per_s: The largest mean slope of the record over ``rate_window_s`` (N/s).
     """
 
     peak_N: float
@@ -370,16 +371,37 @@ def _up_crossing(t: np.ndarray, f: np.ndarray, level: float, i: int) -> float:
     return float(t[i - 1] + (level - f[i - 1]) / (f[i] - f[i - 1]) * (t[i] - t[i - 1]))
 
 
-def rise_10_90(t: npt.ArrayLike, force_N: npt.ArrayLike, baseline_N: float = 0.0) -> RiseResult:
-    """Rise time and mean loading rate of a force record over the 10-90 % rise to its peak.
+def steepest_slope(t: np.ndarray, f: np.ndarray, window: float) -> tuple[float, float, float]:
+    """(slope, t_mid, f_mid): the largest mean slope (f(t + window) - f(t)) / window of the piecewise-linear record
+    over every window inside it (a record shorter than the window: its end-to-end slope), with the window's middle
+    time and force. Exact for the piecewise-linear signal: the secant's maxima lie where an end meets a sample."""
+    if t[-1] - t[0] <= window:
+        return float((f[-1] - f[0]) / (t[-1] - t[0])), 0.5 * float(t[0] + t[-1]), 0.5 * float(f[0] + f[-1])
+    starts = np.concatenate([t[t <= t[-1] - window], t[t >= t[0] + window] - window])
+    rise = np.interp(starts + window, t, f) - np.interp(starts, t, f)
+    k = int(np.argmax(rise))
+    mid = float(starts[k]) + 0.5 * window
+    return float(rise[k]) / window, mid, float(np.interp(mid, t, f))
 
-    The force is piecewise linear between samples, so the crossing times are exact for such a signal. With the
-    step A = F_peak - F0 above the baseline F0: t90 is the first time the force reaches F0 + 0.9 A; t10 the last
-    time before t90 that it rises through F0 + 0.1 A. Loading rate = 0.8 A / (t90 - t10): the definition of
-    kth/data/criteria.toml [shape] (the 10-90 % convention is assumed there; Rupp et al., "Characterization of knee
-    impacts in frontal crashes", report femur loading rates without the abstract defining them). F0 = 0 is the plain
-    10-90 % of the peak; a sled run passes the section's pre-load, so that an active set's 1.4 kN muscle pre-load
-    (already above 10 % of the peak) does not stretch the "rise" back to the pulse onset [A].
+
+def rise_10_90(t: npt.ArrayLike, force_N: npt.ArrayLike, baseline_N: float = 0.0) -> RiseResult:
+    """Loading rate and 10-90 % rise time of a force record.
+
+    Loading rate: the largest mean slope of the record over a window of kth/data/criteria.toml [shape]
+    ``rate_window_s`` (0.4 ms, the 10-90 % rise of a CFC 600 channel's own step response: a steeper slope over a
+    shorter window would be the filter's, not the test's), the peak of the force's derivative averaged over that
+    window: the "instantaneous" (peak) loading rate of the impact-force literature, the largest slope of the force
+    record, as in Milner, Ferber, Pollard, Hamill and Davis 2006 (Med Sci Sports Exerc 38:323, ground reaction
+    force), here over a stated window [A: the convention from that literature; the window is kth's]. Rise time:
+    the 10-90 % rise of a ramp at that rate, 0.8 (F_peak - F0) / rate (for a linear rise longer than the window:
+    the classic 10-90 % rise, IEEE Std 181-2011's transition duration [C]).
+
+    Why not the two crossings (kth's definition before issue 28: 0.8 A / (t90 - t10) on the first 90 % crossing):
+    a brief overshoot that stopped just short of 90 % of the peak (an impact pad's plateau) or just past it moved
+    t90 from the overshoot to the late peak, and the rate by 10-20x (589 and 9,407 N/ms for two nearly equal 4.3 m/s
+    impactor curves). Here a change of the curve by eps (N) moves the rate by at most 2 eps / window and the rise
+    time in proportion, whatever the curve's shape. F0 (a sled section's pre-load) sets the rise time's step
+    A = F_peak - F0, not the rate.
 
     Args:
         t: Sample times (s), strictly increasing.
@@ -387,8 +409,8 @@ def rise_10_90(t: npt.ArrayLike, force_N: npt.ArrayLike, baseline_N: float = 0.0
         baseline_N: The level F0 the rise starts from (N), default 0.
 
     Returns:
-        The rise; every time and the rate are NaN when the peak does not exceed the baseline, and the rise time 0
-        (rate inf) when the first sample already lies at or above the 90 % level.
+        The rise; every time and the rate are NaN when the peak does not exceed the baseline or the record never
+        rises, and the rise time 0 (rate inf) for a single sample at the peak.
     """
     t_a, f_a = _time_force(t, force_N)
     tab = load_criteria_data()["shape"]
@@ -400,19 +422,15 @@ def rise_10_90(t: npt.ArrayLike, force_N: npt.ArrayLike, baseline_N: float = 0.0
         raise ConfigError(f"baseline_N = {baseline_N!r} must be finite (N).")
     if peak <= f0 or peak <= 0.0:
         return RiseResult(peak, float(t_a[ip]), nan, nan, nan, nan)
+    if len(t_a) < 2:
+        return RiseResult(peak, float(t_a[ip]), float(t_a[0]), float(t_a[0]), 0.0, math.inf)
+    rate, t_mid, f_mid = steepest_slope(t_a, f_a, float(tab["rate_window_s"]))
+    if not rate > 0.0:
+        return RiseResult(peak, float(t_a[ip]), nan, nan, nan, nan)
     step = peak - f0
     lo, hi = f0 + float(tab["rise_low_fraction"]) * step, f0 + float(tab["rise_high_fraction"]) * step
-    j = int(np.flatnonzero(f_a[: ip + 1] >= hi)[0])
-    t_hi = float(t_a[0]) if j == 0 else _up_crossing(t_a, f_a, hi, j)
-    below = np.flatnonzero(f_a[:j] < lo)
-    if below.size == 0:  # the record starts above 10 %: the rise is cut off at its first sample
-        t_lo = float(t_a[0])
-    else:
-        k = int(below[-1]) + 1  # first sample at or above 10 % after the last one below it
-        t_lo = _up_crossing(t_a, f_a, lo, k)
-    rise = t_hi - t_lo
-    rate = (hi - lo) / rise if rise > 0.0 else math.inf
-    return RiseResult(peak, float(t_a[ip]), t_lo, t_hi, rise, rate)
+    t_lo, t_hi = t_mid + (lo - f_mid) / rate, t_mid + (hi - f_mid) / rate
+    return RiseResult(peak, float(t_a[ip]), t_lo, t_hi, t_hi - t_lo, rate)
 
 
 def compressive_impulse(t: npt.ArrayLike, force_N: npt.ArrayLike) -> float:

@@ -6,8 +6,9 @@ loading and impulse from the pendulum's load cell without the abstract defining 
 * ``peak_force_N``: the largest CFC 600 impactor (load-cell) force after the release.
 * ``time_to_peak_s``: from first contact (the first sample whose raw face-knee contact force exceeds
   kth.scenarios.impact.CONTACT_FORCE_N) to that peak.
-* ``loading_rate_N_per_ms``: the mean slope over the 10-90 % rise of the CFC 600 impactor force to its peak from 0
-  (kth.results.criteria.rise_10_90, the convention of the sled's shape measures, kth/data/criteria.toml [shape]).
+* ``loading_rate_N_per_ms``: the largest mean slope of the CFC 600 impactor force over 0.4 ms, and
+  ``rise_time_10_90_s`` 0.8 x peak / that rate (kth.results.criteria.rise_10_90, the convention of the sled's shape
+  measures, kth/data/criteria.toml [shape]).
 * ``impulse_Ns``: the integral of the CFC 600 impactor force over the contact, from first contact to the end of that
   contact (the first later sample where the raw contact force is back below the threshold, or the record's end),
   compression only (kth.results.criteria.compressive_impulse).
@@ -44,7 +45,7 @@ DEFINITIONS = {
     "peak_force_N": "largest CFC 600 impactor load-cell force after the release",
     "time_to_peak_s": "time of that peak less the time of first contact (raw face-knee force, contact plus knee "
                       "tissue, > 1 N)",
-    "loading_rate_N_per_ms": "0.8 x peak / (t90 - t10), the 10-90 % rise of the CFC 600 impactor force from 0",
+    "loading_rate_N_per_ms": "the largest mean slope of the CFC 600 impactor force over 0.4 ms (criteria.rise_10_90)",
     "impulse_Ns": "integral of the CFC 600 impactor force (compression) from first contact to the end of that "
                   "contact",
     "source": "kth's definitions [A]; Yoganandan et al. 2001 (SAE 2001-22-0020) report these quantities without "

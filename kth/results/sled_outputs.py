@@ -194,7 +194,8 @@ def shape_measures(t: np.ndarray, forces: Mapping[str, np.ndarray],
                    baselines: Mapping[str, float] | None = None) -> dict[str, dict]:
     """Shape of each force record (compression positive, N) over the times ``t`` (s).
 
-    Per record: ``loading_rate_N_per_ms`` (mean slope over the 10-90 % rise to the peak from the record's baseline,
+    Per record: ``loading_rate_N_per_ms`` (the largest mean slope over 0.4 ms; the rise time is 0.8 x the step
+    above the record's baseline over it,
     ``baselines[name]`` or 0: criteria.rise_10_90), ``rise_time_10_90_s``, ``impulse_Ns`` (integral of the whole
     compressive force over ``t``, pre-load included: criteria.compressive_impulse)
     and ``time_above_s``: the cumulative time at or above each level of kth/data/criteria.toml [shape] (the Euro NCAP
