@@ -1,4 +1,4 @@
-"""kth optimize under abuse (issue 28): a resumed search's history, damaged evaluation parts and manifests, folders of
+"""kth optimize under abuse: a resumed search's history, damaged evaluation parts and manifests, folders of
 another kind, a last partial batch, and random SIGKILLs: the folder's files equal an uninterrupted search's."""
 
 from __future__ import annotations
@@ -180,6 +180,19 @@ def test_a_damaged_part_is_quarantined_and_its_evaluation_rerun(copy, reference,
         assert "before evaluations carried checksums" in err[0]
     assert (copy / "quarantine" / victim.name).is_file()
     _same_files(copy, reference)  # the evaluation ran again: the same numbers, and not the edited 1 N optimum
+
+
+def test_a_part_damaged_twice_leaves_both_in_quarantine(copy, reference, capsys):
+    victim = _part(copy, "g0_0")
+    for k in range(2):
+        victim.write_bytes(b"PAR1" + bytes(k + 10))
+        assert _optimize(_write(copy.parent), copy) == 0
+    err = capsys.readouterr().err
+    assert f"moved to {copy / 'quarantine' / victim.name};" in err
+    assert f"moved to {copy / 'quarantine' / victim.stem}.1.parquet;" in err
+    assert (copy / "quarantine" / victim.name).read_bytes() == b"PAR1" + bytes(10)
+    assert (copy / "quarantine" / f"{victim.stem}.1.parquet").read_bytes() == b"PAR1" + bytes(11)
+    _same_files(copy, reference)
 
 
 def test_a_foreign_part_is_quarantined(copy, reference, tmp_path, capsys):

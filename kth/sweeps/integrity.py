@@ -29,23 +29,27 @@ class StoreCheck:
     damaged: dict[str, str] = field(default_factory=dict)
     lost: set[str] = field(default_factory=set)
     quarantined: list[Path] = field(default_factory=list)
+    moved: dict[str, Path] = field(default_factory=dict)  # a damaged file's name -> where it went
 
     def reject(self, out: Path, p: Path, why: str, *, quarantine: bool = True) -> None:
         """Record the file ``p`` of the folder ``out`` as damaged, and move it to ``out/quarantine/`` (unless not
         ``quarantine``)."""
-        self.damaged[str(p.relative_to(out))] = why
+        name = str(p.relative_to(out))
+        self.damaged[name] = why
         if quarantine and p.exists():
             qdir = out / QUARANTINE_DIR
             qdir.mkdir(exist_ok=True)
-            dst = qdir / p.name
+            dst, n = qdir / p.name, 1
+            while dst.exists():  # a file quarantined before under this name is kept, not overwritten
+                dst, n = qdir / f"{p.stem}.{n}{p.suffix}", n + 1
             os.replace(p, dst)
             self.quarantined.append(dst)
+            self.moved[name] = dst
 
     def messages(self) -> list[str]:
         """One line per damaged file."""
-        where = {p.name: p for p in self.quarantined}
-        return [f"damaged {name}: {why}" + (f"; moved to {where[Path(name).name]}" if Path(name).name in where
-                                           else "") for name, why in self.damaged.items()]
+        return [f"damaged {name}: {why}" + (f"; moved to {self.moved[name]}" if name in self.moved else "")
+                for name, why in self.damaged.items()]
 
 
 def sha256_file(path: Path) -> str:

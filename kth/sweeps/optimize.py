@@ -269,7 +269,8 @@ def check_evaluations(out: Path, search: str, *, quarantine: bool = True) -> tup
             try:
                 import pyarrow.parquet as pq
 
-                if "row_sha256" not in pq.read_schema(p).names and "eval_id" in pq.read_schema(p).names:
+                names = pq.read_schema(p).names
+                if "eval_id" in names and "row_sha256" not in names:
                     why = "written by a kth before evaluations carried checksums: it cannot be checked"
             except Exception:  # noqa: BLE001, S110 - unreadable: the first reason stands
                 pass
