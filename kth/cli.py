@@ -191,7 +191,7 @@ def _progress(label: str):
 
 
 def _cmd_sled(args: argparse.Namespace) -> int:
-    from kth.results import sled_outputs
+    from kth.results import run_folder, sled_outputs
     from kth.scenarios import sled
 
     config = _sled_config(args, args.activation)  # validates everything before anything runs or is written
@@ -200,18 +200,16 @@ def _cmd_sled(args: argparse.Namespace) -> int:
         raise KthError("--symmetric: the half model has no left leg to play back; run without --rerun/--save-frames")
     if args.rerun_every < 1:
         raise KthError(f"--rerun-every must be >= 1, got {args.rerun_every}")
-    paths.output_dir(args.out)
+    out = run_folder.check_out(args.out, "sled")
     if args.rerun:
         paths.output_file(args.rerun, "--rerun")
     sm = sled.build(config)
     run = sled.run(sm, progress=_progress(config.activation_set().name),
                    record_frames=args.rerun_every if keep_frames else 0)
-    out = Path(args.out)
-    summary = sled_outputs.write_run(out, run)
+    summary = sled_outputs.write_run(out, run, frames=keep_frames)  # frames.npz inside the folder written whole
     if keep_frames:
         from kth import playback
 
-        playback.save_frames(out / playback.FRAMES_FILE, run)
         print(f"wrote {out / playback.FRAMES_FILE} (kth playback {out})")
     if args.rerun:
         playback.write_sled_recording(Path(args.rerun), sm, run)
@@ -231,7 +229,7 @@ def _cmd_sled(args: argparse.Namespace) -> int:
 
 def _cmd_impact(args: argparse.Namespace) -> int:
     from kth.body.model import ModelOptions
-    from kth.results import impact_outputs
+    from kth.results import impact_outputs, run_folder
     from kth.scenarios import impact
 
     # The config validates everything before anything runs or is written.
@@ -240,7 +238,7 @@ def _cmd_impact(args: argparse.Namespace) -> int:
     config = impact.ImpactConfig(**given, speed=args.speed, activation=args.activation, side=args.side,
                                  model=ModelOptions(shells=args.shells, occupant=_subject(args)), settle=args.settle,
                                  duration=args.duration, seat_back=not args.no_seat_back, **_posture(args))
-    out = paths.output_dir(args.out)
+    out = run_folder.check_out(args.out, "impact")
     res = impact.run_impact(config)
     s = impact_outputs.write_run(out, res.run, res.channels, res.summary)
     print(f"peak {s['peak_force_N']:.0f} N, time to peak {1e3 * s['time_to_peak_s']:.2f} ms, loading rate "
@@ -280,7 +278,7 @@ def _cmd_playback(args: argparse.Namespace) -> int:
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     from kth.muscles.activation_sets import THESIS_SETS
-    from kth.results import compare
+    from kth.results import compare, run_folder
 
     if args.sets is None:
         sets = list(THESIS_SETS)
@@ -293,7 +291,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         if twice:
             raise KthError(f"--sets: {', '.join(twice)} given more than once")
     configs = [_sled_config(args, s) for s in sets]  # all validated before the first run
-    compare.run_comparison(configs, paths.output_dir(args.out), progress=_progress)
+    compare.run_comparison(configs, run_folder.check_out(args.out, "compare"), progress=_progress)
     return 0
 
 
@@ -303,11 +301,13 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from kth.sweeps import validate
 
     sw = sweeps.load_sweep(paths.input_file(args.sweep, "sweep"))  # validated before anything runs
+    from kth.results.run_folder import check_kind
     paths.output_dir(args.out)
     if args.batch_size < 1:
         raise KthError(f"--batch-size must be >= 1, got {args.batch_size}")
     if args.workers is not None and args.workers < 1:
         raise KthError(f"--workers must be >= 1, got {args.workers}")
+    check_kind(args.out, "sweep")
     if args.limit is not None and args.limit < 1:
         raise KthError(f"--limit must be >= 1, got {args.limit}")
     validate.check_sweep(sw, args.backend)  # every configuration of the grid, before the estimate and the run
@@ -342,12 +342,14 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
 
     spec = optimize.load_spec(args.spec)  # validates the spec before anything is written
     if args.workers < 1:
+    from kth.results.run_folder import check_kind
         raise KthError(f"--workers must be >= 1, got {args.workers}")
     paths.output_dir(args.out)
     best = optimize.run_search(spec, args.out, workers=args.workers, backend=args.backend, address=args.address)
     if best:
         print(f"best {spec.objective} {best['objective']:.4g} (pedal before the crash {best['pedal_pre_N']:.0f} N)")
     else:
+    check_kind(args.out, "optimize")
         print("no feasible candidate")
     print(f"wrote {args.out}/best.json, history.csv, convergence.png, report.md, {optimize.EVAL_DIR}/")
     return 0

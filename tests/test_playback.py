@@ -200,8 +200,7 @@ def test_saved_run_folder_and_cli(small, tmp_path):
     from kth.cli import main
 
     sm, run, _, _ = small
-    write_run(tmp_path, run)
-    playback.save_frames(tmp_path / playback.FRAMES_FILE, run)
+    write_run(tmp_path, run, frames=True)  # frames.npz inside the run folder, listed in its run.json
     sm2, run2 = playback.load_run(tmp_path)
     assert sm2.config.settings() == sm.config.settings()
     assert np.array_equal(run2.frames["qpos"], run.frames["qpos"])
@@ -215,7 +214,7 @@ def test_saved_run_folder_and_cli(small, tmp_path):
     with pytest.raises(ConfigError, match="run_dir"):
         playback.load_run(tmp_path / "nope")
     (tmp_path / playback.FRAMES_FILE).unlink()
-    with pytest.raises(ConfigError, match="frames"):
+    with pytest.raises(ConfigError, match="run_dir: .* incomplete: frames.npz"):
         playback.load_run(tmp_path)
     assert main(["playback", str(tmp_path)]) == 2
 

@@ -173,7 +173,7 @@ def test_playback_refuses_stale_frames(frames_run, tmp_path, capsys):
     assert main(["sled", "--out", str(st), *QUICK, "--activation", "passive"]) == 0  # no frames this time
     capsys.readouterr()
     assert main(["playback", str(st), "--out", str(tmp_path / "b.rrd")]) == 2
-    _one_line_error(capsys, "a different run's")
+    _one_line_error(capsys, "frames.npz does not exist")  # the rerun replaced the folder whole: no stale frames
 
 
 @pytest.mark.parametrize("snapshot", ["99", "nan", "-1"])

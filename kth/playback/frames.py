@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from kth.errors import ConfigError
+from kth.results import run_folder
 from kth.scenarios.sled import SledConfig, SledModel, SledRun
 
 #: File of a run's saved playback state (``save_frames``) inside its run folder.
@@ -79,6 +80,12 @@ def load_frames(path: str | Path) -> tuple[dict[str, np.ndarray], np.ndarray | N
             ch = {k[len(_CH_PREFIX):]: z[k] for k in z.files if k.startswith(_CH_PREFIX)}
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
         raise ConfigError(f"frames: {p} is damaged ({type(e).__name__}: {e})") from None
+    for k, v in [*frames.items(), *((_CH_PREFIX + k, v) for k, v in ch.items())]:
+        # A finished run's state is finite (a diverged run raises and writes nothing): NaN or inf is damage, and
+        # MuJoCo would draw garbage or warn on it.
+        if v.dtype.kind in "fc" and not np.all(np.isfinite(v)):
+            bad = int(np.flatnonzero(~np.isfinite(v).reshape(len(v), -1).all(axis=1))[0]) if v.ndim else 0
+            raise ConfigError(f"frames: {p} is damaged: {k} holds NaN or inf (first at row {bad})")
     t = ch.pop("t_s", None)
     return frames, t, ch
 
@@ -121,11 +128,8 @@ def load_run(run_dir: str | Path) -> tuple[SledModel, SledRun]:
     from kth.scenarios import sled
 
     d = Path(run_dir)
-    if not d.is_dir():
-        raise ConfigError(f"run_dir: {d} is not a folder")
+    marker = run_folder.check_run(d, ("sled",))  # finished, a sled run's, every file the run's
     sp = d / "summary.json"
-    if not sp.is_file():
-        raise ConfigError(f"run_dir: {sp} does not exist; {d} is not a finished `kth sled` run")
     try:
         summary = json.loads(sp.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
@@ -137,7 +141,7 @@ def load_run(run_dir: str | Path) -> tuple[SledModel, SledRun]:
     if not fp.is_file():
         raise ConfigError(f"frames: {fp} does not exist; run `kth sled --save-frames` (or --rerun) to write it")
     rid = frames_run_id(fp)
-    if rid != summary.get("run_id"):
+    if rid != summary.get("run_id") or rid != marker["run_id"]:
         raise ConfigError(f"frames: {fp} belongs to run {rid}, {sp} to run {summary.get('run_id')}: the frames are "
                           "a different run's (an earlier `kth sled` into this folder); rerun with --save-frames")
     frames, t, ch = load_frames(fp)

@@ -9,7 +9,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from kth.results import jsonio, sled_outputs, tables
+from kth.results import jsonio, run_folder, sled_outputs, tables
 from kth.scenarios import sled
 from kth.scenarios.sled.foam import load_foam_data
 
@@ -26,8 +26,16 @@ def thesis_numbers() -> dict[str, float]:
 
 def run_comparison(configs: Sequence[sled.SledConfig], out: Path,
                    progress: Callable[[str], Callable[[float], None]] | None = None) -> list[dict]:
-    """Run every configuration, write each run's folder and the comparison plot and table; returns summaries."""
-    out.mkdir(parents=True, exist_ok=True)
+    """Run every configuration, write each run's folder and the comparison plot and table, as one folder written whole
+    (kth.results.run_folder, kind compare; each run's folder a sled run folder in it); returns summaries."""
+    summaries = run_folder.write_folder(out, "compare", lambda d: _run_comparison(configs, d, progress),
+                                        run_id=lambda runs: run_folder.combined_id([s["run_id"] for s in runs]))
+    print(f"wrote {out}/comparison.md, comparison.csv, comparison_femur_l_axial.png and one folder per set")
+    return summaries
+
+
+def _run_comparison(configs: Sequence[sled.SledConfig], out: Path,
+                    progress: Callable[[str], Callable[[float], None]] | None) -> list[dict]:
     summaries, curves = [], {}
     for cfg in configs:
         name = cfg.activation_set().name
@@ -94,5 +102,4 @@ def run_comparison(configs: Sequence[sled.SledConfig], out: Path,
     (out / "comparison.json").write_text(jsonio.dumps({"runs": summaries, "thesis": thesis}))
     tables.write_rows(out / "comparison.csv", list(rows), zip(*rows.values()))
     print(table)
-    print(f"wrote {out}/comparison.md, comparison.csv, comparison_femur_l_axial.png and one folder per set")
     return summaries

@@ -31,7 +31,7 @@ from matplotlib.figure import Figure
 from kth.body.anatomy import SIDES
 from kth.body.knee_tissue import KneeTissue
 from kth.body.skeleton import SECTIONS
-from kth.results import criteria, j211, jsonio
+from kth.results import criteria, j211, jsonio, run_folder
 from kth.results.tables import write_csv
 from kth.scenarios.impact import CONTACT_FORCE_N, KNEE_TISSUE, ImpactRun, impact_data
 
@@ -84,7 +84,9 @@ def summarize(run: ImpactRun, ch: Mapping[str, np.ndarray]) -> dict:
     after = t >= 0
     f = ch["impactor_cfc600_N"]
     ip = int(np.argmax(np.where(after, f, -np.inf)))
-    out: dict = {"settings": run.config.settings(), "wall_time_s": run.wall_s}
+    # The run's id (as a sled run's): ties the folder's files to this run (kth.results.run_folder).
+    out: dict = {"run_id": run_folder.run_id_of(run.config.to_dict(), t, run.channels),
+                 "settings": run.config.settings(), "wall_time_s": run.wall_s}
     out["peak_force_N"] = float(f[ip])
     out["time_of_peak_s"] = float(t[ip])
     win = contact_window(t, ch["contact_N"])
@@ -180,15 +182,19 @@ def plot_force(path: Path, runs: Mapping[str, tuple[np.ndarray, Mapping[str, np.
 
 def write_run(out: Path, run: ImpactRun, ch: Mapping[str, np.ndarray] | None = None,
               summary: dict | None = None) -> dict:
-    """Write channels.csv, summary.json and the force-time plot (PLOT_FILE) of a run into ``out``; returns the
-    summary."""
-    out.mkdir(parents=True, exist_ok=True)
+    """Write channels.csv, summary.json and the force-time plot (PLOT_FILE) of a run as one run folder ``out``
+    written whole (kth.results.run_folder: a folder of another kind is refused, one of an impact run replaced
+    whole); returns the summary."""
     ch = filtered_channels(run) if ch is None else ch
-    summary = summarize(run, ch) if summary is None else summary
-    write_csv(out / "channels.csv", {"t_s": run.t, **ch})
-    (out / "summary.json").write_text(jsonio.dumps(summary, reasons=NULL_REASONS))
-    c = run.config
-    plot_force(out / PLOT_FILE, {f"{c.speed:g} m/s": (run.t, ch)}, side=c.side,
-               title=f"{c.mass:g} kg at {c.speed:g} m/s, pad {c.pad}, knee contact {c.knee_contact}, activation "
-                     f"{summary['settings']['activation']}")
-    return summary
+    s = summarize(run, ch) if summary is None else summary
+
+    def write(d: Path) -> dict:
+        write_csv(d / "channels.csv", {"t_s": run.t, **ch})
+        (d / "summary.json").write_text(jsonio.dumps(s, reasons=NULL_REASONS))
+        c = run.config
+        plot_force(d / PLOT_FILE, {f"{c.speed:g} m/s": (run.t, ch)}, side=c.side,
+                   title=f"{c.mass:g} kg at {c.speed:g} m/s, pad {c.pad}, knee contact {c.knee_contact}, activation "
+                         f"{s['settings']['activation']}")
+        return s
+
+    return run_folder.write_folder(out, "impact", write, run_id=s["run_id"])

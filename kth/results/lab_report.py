@@ -20,7 +20,7 @@ from matplotlib.figure import Figure
 
 from kth.body.anatomy import SIDES
 from kth.errors import ConfigError
-from kth.results import plots
+from kth.results import plots, run_folder
 from kth.results.sled_outputs import draw_protocol_panel
 
 #: Per protocol: its title, the body regions of its full report kth does not simulate, and the femur rows shown
@@ -34,6 +34,20 @@ PROTOCOLS: dict[str, dict[str, Any]] = {
                "left_out": ["head (HPC)", "neck", "chest (ThCC, VC)", "tibia (TI, TCFC)", "knee slide"]},
     "iihs": {"title": "IIHS frontal: knee-thigh-hip", "left_out": ["head and neck", "chest", "lower leg and foot"]},
 }
+
+
+#: Per protocol, the injury values of each leg its page reads (summary.json ``injury.<side>``), with their types.
+FIELDS: dict[str, tuple[tuple[str, type], ...]] = {
+    "fmvss208": (("peak_N", float), ("fmvss208_limit_N", float), ("fmvss208_pass", bool)),
+    "euro_ncap": (("peak_N", float), ("euro_ncap_duration_above_higher_s", float),
+                  ("euro_ncap_lower_limit.worst_level_N", float),
+                  ("euro_ncap_lower_limit.cumulative_duration_s", float),
+                  ("euro_ncap_lower_limit.allowed_duration_s", float), ("euro_ncap_band", str)),
+    "un_r94": (("peak_N", float), ("un_r94_exceeded", bool)),
+    "iihs": (("peak_N", float), ("iihs_kth_impulse_Ns", float), ("iihs_kth_rating", str)),
+}
+#: The channel the femur page plots, per side.
+FEMUR_CHANNEL = "femur_{s}_mid_axial_cfc600_N"
 
 
 def _rows(protocol: str, inj: Mapping[str, Any]) -> list[tuple[str, str]]:
@@ -55,11 +69,38 @@ def _rows(protocol: str, inj: Mapping[str, Any]) -> list[tuple[str, str]]:
             ("rating", str(inj["iihs_kth_rating"]))]
 
 
-def _read_run(run_dir: Path) -> tuple[dict, np.ndarray, dict[str, np.ndarray]]:
+def _check_fields(sp: Path, summary: Mapping[str, Any], protocol: str) -> None:
+    """Refuse (one line naming the field) a summary without the values of each leg the protocol's page reads: a
+    missing, null (a NaN kth wrote, with its reason) or mistyped value, or an ``injury`` that is not a table of
+    sides."""
+    inj = summary.get("injury")
+    if not isinstance(inj, Mapping) or not all(isinstance(inj.get(s), Mapping) for s in SIDES):
+        raise ConfigError(f"run_dir: {sp}: injury must be a table of the sides {', '.join(SIDES)}, got "
+                          f"{json.dumps(inj)[:60]}")
+    given = summary.get("null_values")
+    nulls: Mapping[str, Any] = given if isinstance(given, Mapping) else {}
+    for s in SIDES:
+        for key, kind in FIELDS[protocol]:
+            v: Any = inj[s]
+            for part in key.split("."):
+                v = v.get(part, KeyError) if isinstance(v, Mapping) else KeyError
+            name = f"injury.{s}.{key}"
+            if v is KeyError:
+                raise ConfigError(f"run_dir: {sp}: {name} is missing; the {protocol} page needs it")
+            if v is None:
+                why = f" ({nulls[name]})" if name in nulls else ""
+                raise ConfigError(f"run_dir: {sp}: {name} is null{why}; the {protocol} page needs a value")
+            ok = isinstance(v, bool) if kind is bool else (
+                isinstance(v, (int, float)) and not isinstance(v, bool) if kind is float else isinstance(v, kind))
+            if not ok:
+                raise ConfigError(f"run_dir: {sp}: {name} is {v!r}, not a {kind.__name__}")
+
+
+def _read_run(run_dir: Path, protocol: str) -> tuple[dict, np.ndarray, dict[str, np.ndarray]]:
+    """The summary, time and channels of a finished sled run folder (run_folder.check_run), with every value the
+    protocol's page reads (``_check_fields``) and the femur channels it plots."""
+    marker = run_folder.check_run(run_dir, ("sled",))
     sp, cp = run_dir / "summary.json", run_dir / "channels.csv"
-    for p in (sp, cp):
-        if not p.is_file():
-            raise ConfigError(f"run_dir: {p} does not exist; {run_dir} is not a finished `kth sled` run")
     try:
         summary = json.loads(sp.read_text(encoding="utf-8"))
         data = np.genfromtxt(cp, delimiter=",", names=True)
@@ -67,7 +108,13 @@ def _read_run(run_dir: Path) -> tuple[dict, np.ndarray, dict[str, np.ndarray]]:
         raise ConfigError(f"run_dir: {run_dir}'s summary.json or channels.csv is damaged ({e})") from None
     if not isinstance(summary, dict) or "injury" not in summary or data.dtype.names is None:
         raise ConfigError(f"run_dir: {sp} has no injury results")
+    if summary.get("run_id") != marker["run_id"]:
+        raise ConfigError(f"run_dir: {sp} is run {summary.get('run_id')}'s, the folder run {marker['run_id']}'s")
+    _check_fields(sp, summary, protocol)
     cols = {n: np.asarray(data[n], dtype=float) for n in data.dtype.names}
+    for name in ["t_s", *(FEMUR_CHANNEL.format(s=s) for s in SIDES)]:
+        if name not in cols:
+            raise ConfigError(f"run_dir: {cp} has no column {name}")
     return summary, cols.pop("t_s"), cols
 
 
@@ -78,7 +125,7 @@ def _plot(t: np.ndarray, ch: Mapping[str, np.ndarray], protocol: str) -> bytes:
     limits = plots.femur_limits(protocol)
     fig = Figure(figsize=(11.0, 3.8))
     ax, panel = fig.subplots(1, 2, sharey=True)
-    forces = {f"femur {s} (CFC 600)": (t, np.asarray(ch[f"femur_{s}_mid_axial_cfc600_N"])) for s in SIDES}
+    forces = {f"femur {s} (CFC 600)": (t, np.asarray(ch[FEMUR_CHANNEL.format(s=s)])) for s in SIDES}
     colors = {}
     for name, (tt, f) in forces.items():
         (ln,) = ax.plot(tt * 1e3, f / 1e3, label=name)
@@ -112,7 +159,7 @@ def write_report(run_dir: str | Path, protocol: str, out: str | Path) -> list[st
 
     if protocol not in PROTOCOLS:
         raise ConfigError(f"--protocol {protocol!r} is not valid; valid: {', '.join(PROTOCOLS)}")
-    summary, t, ch = _read_run(Path(run_dir))
+    summary, t, ch = _read_run(Path(run_dir), protocol)
     spec = PROTOCOLS[protocol]
     prs = Presentation()
     prs.slide_width, prs.slide_height = Inches(10), Inches(7.5)

@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 from kth.body.anatomy import SIDES
 from kth.body.occupant import femur_section_scale
 from kth.body.skeleton import SECTIONS
-from kth.results import criteria, isomme, j211, jsonio, plots
+from kth.results import criteria, isomme, j211, jsonio, plots, run_folder
 from kth.results.tables import write_csv
 from kth.scenarios.sled import DRIFT_WINDOW, PRELOAD_WINDOW, SledRun
 
@@ -362,25 +362,38 @@ def isomme_channels(t: np.ndarray, ch: Mapping[str, np.ndarray]) -> list[isomme.
     return chans
 
 
-def write_isomme_folder(directory: Path, t: np.ndarray, ch: Mapping[str, np.ndarray], test_name: str) -> None:
-    """ISO/TS 13499 export of the femur, hip, knee-bolster and sled channels (J211 signs: compression negative)."""
-    isomme.write_isomme(directory, test_name, isomme_channels(t, ch), {"Title": f"kth sled {test_name}",
-                                                                          "Comments": "MuJoCo KTH model (kth)"})
+def write_isomme_folder(directory: Path, t: np.ndarray, ch: Mapping[str, np.ndarray], test_name: str,
+                        run_id: str | None = None) -> None:
+    """ISO/TS 13499 export of the femur, hip, knee-bolster and sled channels (J211 signs: compression negative); the
+    test header names the run (``kth run id``) where ``run_id`` is given."""
+    header: dict[str, object] = {"Title": f"kth sled {test_name}", "Comments": "MuJoCo KTH model (kth)"}
+    if run_id is not None:
+        header["kth run id"] = run_id
+    isomme.write_isomme(directory, test_name, isomme_channels(t, ch), header)
 
 
-def write_run(out: Path, run: SledRun, *, test_name: str = "KTH0001") -> dict:
-    """Write channels.csv, summary.json, plots and the ISO-MME folder of a run; returns the summary."""
-    out.mkdir(parents=True, exist_ok=True)
-    ch = filtered_channels(run)
-    summary = summarize(run, ch)
-    cols = {"t_s": run.t}
-    cols.update({k: v for k, v in ch.items() if not k.endswith("_stress_Pa")})
-    cols.update({k: v for k, v in ch.items() if k.endswith("_stress_Pa")})
-    write_csv(out / "channels.csv", cols)
-    (out / "summary.json").write_text(jsonio.dumps(summary, reasons=NULL_REASONS))
-    label = summary["settings"]["activation"]
-    plot_axial(out / "femur_axial_force.png", {label: (run.t, ch)},
-               title=f"{summary['settings']['preset']}, activation {label}")
-    plot_stress(out / "femur_stress.png", run.t, ch)
-    write_isomme_folder(out / "isomme", run.t, ch, test_name)
-    return summary
+def write_run(out: Path, run: SledRun, *, test_name: str = "KTH0001", frames: bool = False) -> dict:
+    """Write channels.csv, summary.json, plots, the ISO-MME folder and, with ``frames``, the playback state
+    (frames.npz, kth.playback.save_frames) of a run, as one run folder written whole (kth.results.run_folder: a
+    folder of another kind is refused, one of a sled run replaced whole); returns the summary."""
+
+    def write(d: Path) -> dict:
+        ch = filtered_channels(run)
+        summary = summarize(run, ch)
+        cols = {"t_s": run.t}
+        cols.update({k: v for k, v in ch.items() if not k.endswith("_stress_Pa")})
+        cols.update({k: v for k, v in ch.items() if k.endswith("_stress_Pa")})
+        write_csv(d / "channels.csv", cols)
+        (d / "summary.json").write_text(jsonio.dumps(summary, reasons=NULL_REASONS))
+        label = summary["settings"]["activation"]
+        plot_axial(d / "femur_axial_force.png", {label: (run.t, ch)},
+                   title=f"{summary['settings']['preset']}, activation {label}")
+        plot_stress(d / "femur_stress.png", run.t, ch)
+        write_isomme_folder(d / "isomme", run.t, ch, test_name, summary["run_id"])
+        if frames:
+            from kth.playback.frames import FRAMES_FILE, save_frames
+
+            save_frames(d / FRAMES_FILE, run)
+        return summary
+
+    return run_folder.write_folder(out, "sled", write, run_id=lambda s: s["run_id"])

@@ -6,12 +6,12 @@ then not done, so a resumed sweep runs them again.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from kth.results.run_folder import sha256_file
 from kth.sweeps.store import CHANNELS_DIR, FAILED_DIR, QUARANTINE_DIR, _parts, results_schema
 
 
@@ -50,15 +50,6 @@ class StoreCheck:
         """One line per damaged file."""
         return [f"damaged {name}: {why}" + (f"; moved to {self.moved[name]}" if name in self.moved else "")
                 for name, why in self.damaged.items()]
-
-
-def sha256_file(path: Path) -> str:
-    """SHA-256 of a file's bytes."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def describe(e: Exception) -> str:

@@ -6,8 +6,6 @@ and the channel assembly here are shared with the batched C rollout (kth.scenari
 
 from __future__ import annotations
 
-import hashlib
-import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -55,12 +53,9 @@ class SledRun:
         Deterministic (the same run gives the same id); summary.json and frames.npz both carry it, so that files
         of different runs left in one folder are told apart.
         """
-        h = hashlib.sha256(json.dumps(self.config.to_dict(), sort_keys=True).encode())
-        h.update(np.ascontiguousarray(self.t, dtype=np.float64).tobytes())
-        for k in sorted(self.channels):
-            h.update(k.encode())
-            h.update(np.ascontiguousarray(self.channels[k], dtype=np.float64).tobytes())
-        return h.hexdigest()[:16]
+        from kth.results.run_folder import run_id_of
+
+        return run_id_of(self.config.to_dict(), self.t, self.channels)
 
 
 def step_counts(config: SledConfig, dt: float) -> tuple[int, int, int]:
