@@ -297,17 +297,17 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from kth import sweeps
+    from kth.results.run_folder import check_kind
     from kth.sweeps import run as sweep_run
     from kth.sweeps import validate
 
     sw = sweeps.load_sweep(paths.input_file(args.sweep, "sweep"))  # validated before anything runs
-    from kth.results.run_folder import check_kind
     paths.output_dir(args.out)
+    check_kind(args.out, "sweep")
     if args.batch_size < 1:
         raise KthError(f"--batch-size must be >= 1, got {args.batch_size}")
     if args.workers is not None and args.workers < 1:
         raise KthError(f"--workers must be >= 1, got {args.workers}")
-    check_kind(args.out, "sweep")
     if args.limit is not None and args.limit < 1:
         raise KthError(f"--limit must be >= 1, got {args.limit}")
     validate.check_sweep(sw, args.backend)  # every configuration of the grid, before the estimate and the run
@@ -338,18 +338,18 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _cmd_optimize(args: argparse.Namespace) -> int:
+    from kth.results.run_folder import check_kind
     from kth.sweeps import optimize
 
     spec = optimize.load_spec(args.spec)  # validates the spec before anything is written
     if args.workers < 1:
-    from kth.results.run_folder import check_kind
         raise KthError(f"--workers must be >= 1, got {args.workers}")
     paths.output_dir(args.out)
+    check_kind(args.out, "optimize")
     best = optimize.run_search(spec, args.out, workers=args.workers, backend=args.backend, address=args.address)
     if best:
         print(f"best {spec.objective} {best['objective']:.4g} (pedal before the crash {best['pedal_pre_N']:.0f} N)")
     else:
-    check_kind(args.out, "optimize")
         print("no feasible candidate")
     print(f"wrote {args.out}/best.json, history.csv, convergence.png, report.md, {optimize.EVAL_DIR}/")
     return 0
