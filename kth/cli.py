@@ -250,6 +250,10 @@ def _cmd_impact(args: argparse.Namespace) -> int:
     if s["tissue_bone_contact"]:
         print(f"note: the knee tissue was compressed into its bone contact ({1e3 * s['max_tissue_compression_m']:.2f} "
               "mm, past 90 % of its thickness): the bone takes part of the peak")
+    if s["contact_cut_off"]:
+        print(f"warning: the contact had not ended when the record did (--duration {config.duration_s:g} s): the "
+              "impulse and contact duration are cut off; a longer --duration records the whole contact",
+              file=sys.stderr)
     print(f"wrote {out}/channels.csv, summary.json, {impact_outputs.PLOT_FILE}")
     return 0
 

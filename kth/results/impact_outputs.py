@@ -11,7 +11,10 @@ loading and impulse from the pendulum's load cell without the abstract defining 
   measures, kth/data/criteria.toml [shape]).
 * ``impulse_Ns``: the integral of the CFC 600 impactor force over the contact, from first contact to the end of that
   contact (the first later sample where the raw contact force is back below the threshold, or the record's end),
-  compression only (kth.results.criteria.compressive_impulse).
+  widened to the filtered force's pulse (while it stays above the threshold: the filter spreads a contact of a few
+  steps outside its samples, ``filtered_pulse``), compression only (kth.results.criteria.compressive_impulse).
+  ``contact_cut_off`` true (``contact_ended`` false after a first contact): the record ended before the contact did
+  (``--duration`` too short), and the impulse and contact duration are cut off.
 
 The face-knee force (``contact_N``) is MuJoCo's contact force on the face plus the knee tissue's force on it (knee
 contact ``tissue``, kth.scenarios.tissue_contact), so first contact is the skin's.
@@ -47,7 +50,7 @@ DEFINITIONS = {
                       "tissue, > 1 N)",
     "loading_rate_N_per_ms": "the largest mean slope of the CFC 600 impactor force over 0.4 ms (criteria.rise_10_90)",
     "impulse_Ns": "integral of the CFC 600 impactor force (compression) from first contact to the end of that "
-                  "contact",
+                  "contact, widened to the filtered force's pulse (while above 1 N)",
     "source": "kth's definitions [A]; Yoganandan et al. 2001 (SAE 2001-22-0020) report these quantities without "
               "the abstract defining them",
 }
@@ -77,6 +80,21 @@ def contact_window(t: np.ndarray, contact_N: np.ndarray) -> tuple[int, int] | No
     return i0, (i0 + int(off[0]) if off.size else len(t))
 
 
+def filtered_pulse(f: np.ndarray, first: int, last: int) -> tuple[int, int]:
+    """The samples (first, last, inclusive) of the filtered force's pulse over a contact: the contact's samples
+    widened on both sides while the CFC 600 force stays above CONTACT_FORCE_N.
+
+    The zero-phase CFC 600 filter spreads a contact over about a millisecond on both sides: a contact of a few steps
+    (a rigid pad at 20 m/s: 2 steps) leaves most of its filtered impulse outside its raw samples (227 of 505 N s). A
+    contact that the filter resolves starts and ends at or below the threshold, and keeps its samples."""
+    lo, hi = first, last
+    while lo > 0 and f[lo - 1] > CONTACT_FORCE_N:
+        lo -= 1
+    while hi < len(f) - 1 and f[hi + 1] > CONTACT_FORCE_N:
+        hi += 1
+    return lo, hi
+
+
 def summarize(run: ImpactRun, ch: Mapping[str, np.ndarray]) -> dict:
     """The run's summary: the impactor force's peak, time to peak, loading rate and impulse (module docstring), the
     femur and hip peaks (CFC 600), the contact's duration, the impactor's energy balance and MuJoCo's warnings."""
@@ -93,7 +111,7 @@ def summarize(run: ImpactRun, ch: Mapping[str, np.ndarray]) -> dict:
     nan = float("nan")
     if win is None:
         out.update(first_contact_s=nan, contact_end_s=nan, contact_duration_s=nan, time_to_peak_s=nan,
-                   impulse_Ns=nan, contact_ended=False)
+                   impulse_Ns=nan, contact_ended=False, contact_cut_off=False)
     else:
         i0, i1 = win
         t_end = float(t[min(i1, len(t) - 1)])
@@ -101,8 +119,10 @@ def summarize(run: ImpactRun, ch: Mapping[str, np.ndarray]) -> dict:
         out["contact_end_s"] = t_end
         out["contact_duration_s"] = t_end - float(t[i0])
         out["contact_ended"] = bool(i1 < len(t))
+        out["contact_cut_off"] = not out["contact_ended"]  # the record (--duration) ended first: impulse cut off
         out["time_to_peak_s"] = float(t[ip] - t[i0])
-        out["impulse_Ns"] = criteria.compressive_impulse(t[i0:i1 + 1], f[i0:i1 + 1])
+        lo, hi = filtered_pulse(f, i0, min(i1, len(t) - 1))
+        out["impulse_Ns"] = criteria.compressive_impulse(t[lo:hi + 1], f[lo:hi + 1])
     rise = criteria.rise_10_90(t[after], f[after])
     out["loading_rate_N_per_ms"] = float(rise.loading_rate_N_per_s) / 1000.0
     out["rise_time_10_90_s"] = float(rise.rise_time_s)
