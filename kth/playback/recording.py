@@ -77,7 +77,9 @@ def write_sled_recording(path: str | Path, sm: SledModel, run: SledRun, *, fps: 
     - ``world/sled/muscles/<element>``: LineStrips3D along the wrapped path, coloured by tension / F_max (passive
       blue-violet, thin; active orange-red, thick), labelled; ``world/sled/lap_belt``.
     - ``world/sled/shells/<flex>``: Mesh3D whose vertices follow the flex (only when the model has shells).
-    - ``world/sled/contacts/<bolster>``: Arrows3D, contact forces on the knee.
+    - ``world/sled/parts/<bolster>_foam``: the undeformed foam of an indented-foam bolster (static Boxes3D).
+    - ``world/sled/contacts/<bolster>``: Arrows3D, the bolster's forces on the knee (MuJoCo's contacts on a plate,
+      the knee tissue's force with plate_tissue, the foam's with foam).
     - ``world/sled/sections/femur_<s>_<neck|mid>``: Arrows3D at the cut, CFC 600 axial force along the femur
       (compression: on the distal piece, pointing distally), green/orange/red by the 3.8 / 10 kN limits.
     - ``plots/femur_<s>/<neck|mid>_<raw|cfc600>``, ``plots/femur_<s>/fmvss208_limit``, ``.../euro_ncap_limit``
@@ -124,6 +126,9 @@ def write_sled_recording(path: str | Path, sm: SledModel, run: SledRun, *, fps: 
         rec.log(f"world/sled/parts/{name}", rr.Boxes3D(half_sizes=[m.geom_size[g]], centers=[m.geom_pos[g]],
                                                         quaternions=[_xyzw(m.geom_quat[g])], colors=[_SLED_RGBA],
                                                         fill_mode="solid", labels=[name]), static=True)
+    for name, (centre, half) in sc.foam_blocks.items():  # the indented-foam bolsters (no plate body)
+        rec.log(f"world/sled/parts/{name}_foam", rr.Boxes3D(half_sizes=[half], centers=[centre], colors=[_BOLSTER_RGBA],
+                                                            fill_mode="solid", labels=[f"{name} foam"]), static=True)
     # Bodies: a pose per frame, their geometry once.
     meshes = _bone_meshes(mesh_scale(sm))
     for k, b in enumerate(sc.bodies):

@@ -16,6 +16,8 @@ from kth.muscles.hill import HillParameters, thesis_tension
 from kth.playback.frames import _check_frames
 from kth.results import criteria
 from kth.scenarios.sled import SledModel, SledRun
+from kth.scenarios.sled.knee_foam import FACE_HALF, KneeFoamDriver
+from kth.scenarios.tissue_contact import TissueContactDriver
 
 #: Default 3-D frame rate of a recording [1/s]: one frame per millisecond of the crash.
 DEFAULT_FPS = 1000.0
@@ -88,7 +90,9 @@ class Scene(BaseScene):
         sled_x: Sled travel since the pulse started, along +x of the ground frame [m], (F,).
         activation: Element activation [-], (F, E).
         belt: Per frame, the lap belt's path [m].
-        contacts: Bolster name -> per frame (origins (k, 3) [m], forces on the knee (k, 3) [N]).
+        contacts: Bolster name -> per frame (origins (k, 3) [m], forces on the knee (k, 3) [N]): MuJoCo's contacts on
+            the plate's face, the tissue's force (bolster plate_tissue) and the foam's (bolster foam).
+        foam_blocks: Indented-foam bolster name -> (centre, half sizes along x, y, z) of its undeformed foam [m].
         section_pos: Cut site name -> site positions [m], (F, 3).
         section_axis: Cut site name -> site z axes (proximal to distal), (F, 3).
     """
@@ -97,6 +101,7 @@ class Scene(BaseScene):
     activation: np.ndarray
     belt: list[np.ndarray]
     contacts: dict[str, list[tuple[np.ndarray, np.ndarray]]] = field(default_factory=dict)
+    foam_blocks: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
     section_pos: dict[str, np.ndarray] = field(default_factory=dict)
     section_axis: dict[str, np.ndarray] = field(default_factory=dict)
 
@@ -199,11 +204,19 @@ def compute_scene(sm: SledModel, run: SledRun, indices: np.ndarray | None = None
     b_dof = [int(m.jnt_dofadr[m.joint(b.joint).id]) for b in bolsters]
     b_geom = {b.name: m.geom(b.geom).id for b in bolsters}
     b_force = {b.name: np.asarray(run.channels.get(f"{b.name}_N", np.zeros(len(run.t))))[rows] for b in bolsters}
+    # The knee forces that are no MuJoCo contact: the tissue in front of each knee (plate_tissue), by its plate's
+    # bolster, and the indented foam's (foam), whose recorded channel is the force written on the knee.
+    tissue = {b.name: d for b in bolsters for d in sm.knee_tissue if d.face_body == m.body(b.body).id}
+    kfoam = sm.knee_foam
+    foam_names = kfoam.names if kfoam is not None else []
+    foam_force = {k: np.asarray(run.channels.get(f"{k}_N", np.zeros(len(run.t))))[rows] for k in foam_names}
     flexes = _shell_flexes(m)
     sites = {f"femur_{s}_{c}_cut": m.site(f"femur_{s}_{c}_cut").id for s in SIDES for c in SECTIONS}
     sc = Scene._empty(m, n, bodies, elements, flexes, t=t, sled_x=np.zeros(n),
                       activation=np.asarray(act, dtype=float).reshape(n, -1).copy(), active=active,
-                      fmax=np.asarray(params.fmax, dtype=float), belt=[], contacts={b.name: [] for b in bolsters},
+                      fmax=np.asarray(params.fmax, dtype=float), belt=[],
+                      contacts={k: [] for k in [*(b.name for b in bolsters), *foam_names]},
+                      foam_blocks=_foam_blocks(kfoam),
                       section_pos={k: np.zeros((n, 3)) for k in sites},
                       section_axis={k: np.zeros((n, 3)) for k in sites})
     x_sled = np.asarray(sm.frame.sled_position(t + cfg.settle_s))[:, 0] - float(
@@ -216,11 +229,13 @@ def compute_scene(sm: SledModel, run: SledRun, indices: np.ndarray | None = None
             data.qpos[:] = qpos[j]
             data.qvel[:] = qvel[j]
             data.qfrc_applied[:] = 0.0
+            data.xfrc_applied[:] = 0.0
             sm.frame.apply(m, data)
             for b, dof in zip(bolsters, b_dof):
                 data.qfrc_applied[dof] = -b_force[b.name][j]
             mujoco.mj_fwdPosition(m, data)
             mujoco.mj_fwdVelocity(m, data)
+            knee = {k: _tissue_force(m, data, d) for k, d in tissue.items()}  # written before the contacts solve
             if cfg.model.law == "thesis":
                 tens = thesis_tension(sc.activation[j], data.ten_length[ten_ids], data.ten_velocity[ten_ids], params)
                 data.ctrl[act_ids] = -tens
@@ -238,7 +253,7 @@ def compute_scene(sm: SledModel, run: SledRun, indices: np.ndarray | None = None
             sc._keep(j, m, data, bids, act_ids, ten_ids, flexes)
             if belt_id >= 0:
                 sc.belt.append(_path(data, data.wrap_xpos.reshape(-1, 3), data.wrap_obj.reshape(-1), belt_id))
-            per: dict[str, tuple[list[np.ndarray], list[np.ndarray]]] = {bname: ([], []) for bname in b_geom}
+            per: dict[str, tuple[list[np.ndarray], list[np.ndarray]]] = {k: ([], []) for k in sc.contacts}
             for ci in range(data.ncon):
                 c = data.contact[ci]
                 for bname, g in b_geom.items():
@@ -247,6 +262,17 @@ def compute_scene(sm: SledModel, run: SledRun, indices: np.ndarray | None = None
                         fw = c.frame.reshape(3, 3).T @ f6[:3]  # on geom2 from geom1
                         per[bname][0].append(c.pos.copy())
                         per[bname][1].append(fw if c.geom1 == g else -fw)  # on the knee from the face
+            for bname, arrow in knee.items():
+                if arrow is not None:
+                    per[bname][0].append(arrow[0])
+                    per[bname][1].append(arrow[1])
+            if kfoam is not None:  # one arrow a knee, at its part deepest in the foam: the parts' forces summed
+                pen, pts = kfoam.penetrations(data)
+                for name in foam_names:
+                    k = max((i for i, b in enumerate(kfoam.bolsters) if b.name == name), key=lambda i: pen[i])
+                    if foam_force[name][j] > 0.0:
+                        per[name][0].append(pts[k].copy())
+                        per[name][1].append(foam_force[name][j] * np.asarray(kfoam.bolsters[k].normal))
             for bname, (o, v) in per.items():
                 sc.contacts[bname].append((np.array(o).reshape(-1, 3), np.array(v).reshape(-1, 3)))
             for key, sid in sites.items():
@@ -255,6 +281,40 @@ def compute_scene(sm: SledModel, run: SledRun, indices: np.ndarray | None = None
     finally:
         m.opt.gravity[:] = gravity0
     return sc
+
+
+def _tissue_force(m: mujoco.MjModel, data: mujoco.MjData,
+                  drv: TissueContactDriver) -> tuple[np.ndarray, np.ndarray] | None:
+    """The knee tissue's force on the knee at the frame's state, written on both bodies as the run's driver writes it
+    (so that the contact solve that follows sees it); (skin point, force) or None while the tissue is clear of its
+    face. The law is taken at the end-of-step compression x + dt v the state predicts: the driver solved it
+    implicitly there (backward Euler); the force at x alone lags it by ~100 N (11 %) on the rise of a 6.6 kN load,
+    this within 1.1 % of the bolster's foam force."""
+    skin, face, n = drv.points(data)
+    x = float((face - skin) @ n)
+    lat = data.xmat[drv.face_body].reshape(3, 3).T @ (skin - face)
+    if x <= 0.0 or abs(lat[0]) > drv.face_half[0] or abs(lat[1]) > drv.face_half[1]:
+        return None
+    jb, jf = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+    mujoco.mj_jac(m, data, jb, None, skin, drv.body)
+    mujoco.mj_jac(m, data, jf, None, skin, drv.face_body)
+    v = float(n @ (jf - jb) @ data.qvel)
+    f = drv.tissue.force(x + float(m.opt.timestep) * v, v) * n  # n points at the knee
+    for bid, sg in ((drv.face_body, -1.0), (drv.body, 1.0)):
+        data.xfrc_applied[bid, :3] += sg * f
+        data.xfrc_applied[bid, 3:] += np.cross(skin - data.xipos[bid], sg * f)
+    return skin, f
+
+
+def _foam_blocks(kfoam: KneeFoamDriver | None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The undeformed foam of each indented-foam bolster: its face (FACE_HALF across, lateral by vertical) and its
+    thickness behind it, as (centre, half sizes) in the sled frame."""
+    out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for b in kfoam.bolsters if kfoam is not None else []:
+        depth = float(b.law.thickness)
+        centre = np.asarray(b.face_point) - 0.5 * depth * np.asarray(b.normal)
+        out.setdefault(b.name, (centre, np.array([0.5 * depth, FACE_HALF[0], FACE_HALF[1]])))
+    return out
 
 
 def _path(data: mujoco.MjData, wpts: np.ndarray, wobj: np.ndarray, tid: int) -> np.ndarray:

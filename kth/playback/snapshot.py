@@ -84,6 +84,8 @@ def render_snapshot(path: str | Path, sm: SledModel, run: SledRun, t: float, *, 
             gr = np.zeros(9)
             mujoco.mju_quat2Mat(gr, m.geom_quat[g])
             _wire_box(ax, m.geom_pos[g], gr.reshape(3, 3), m.geom_size[g], "0.45")
+    for block_centre, block_half in sc.foam_blocks.values():
+        _wire_box(ax, block_centre, np.eye(3), block_half, "tab:blue")
     colors = muscle_colors(sc.tension[0], sc.fmax, sc.active) / 255.0
     segs, cols, widths = [], [], []
     for e in range(len(sc.elements)):
