@@ -45,9 +45,10 @@ from kth.muscles.activation_sets import ActivationSet, activation_set
 from kth.muscles.actuation import MuscleDriver
 from kth.scenarios import seat
 from kth.scenarios.divergence import StepGuard, active_warnings, check_health, step_recorded
+from kth.scenarios.posture_check import check_knee_meets_face, check_no_penetration, colliding_geoms
 from kth.scenarios.sled import foam
 from kth.scenarios.sled.config import POSTURE_KEYS, SUPPORTED_TIMESTEPS, check_posture_angles, model_muscles
-from kth.scenarios.sled.scene import LEG_CONTACT_BIT, muscle_driver, upper_body_mass
+from kth.scenarios.sled.scene import LEG_CONTACT_BIT, knee_clearance, muscle_driver, upper_body_mass
 from kth.scenarios.tissue_contact import TissueContactDriver, knee_bone_point
 from kth.versions import versions
 
@@ -508,6 +509,21 @@ def knee_front(model: mujoco.MjModel, data: mujoco.MjData, geoms: tuple[str, ...
     return np.array([p[:, 0].max(), centre[1], centre[2]])
 
 
+def _check_posture(config: ImpactConfig, model: mujoco.MjModel, face: str, knee: KneeContact) -> None:
+    """The posture fits the scene (kth.scenarios.posture_check, as the sled's), before any step: nothing starts
+    through the seat, the floor or the other leg (the sled's knee clearance), and the struck knee's contact is the
+    occupant's part nearest the impactor face, so neither its shin nor the other knee meets the face first.
+    ConfigError naming the posture fields otherwise."""
+    data = mujoco.MjData(model)
+    set_posture(model, data, **config.posture())
+    knee_clearance(model, data, config)  # the knees not through each other
+    check_no_penetration(model, data, config, "impact scene")
+    root = model.body_rootid[model.body("impactor").id]
+    occupant = [b for b in range(1, model.nbody) if model.body_rootid[b] != root]
+    check_knee_meets_face(model, data, config, face, knee.geoms, knee.skin, colliding_geoms(model, occupant),
+                          "impact scene", front=[f"tibia_{config.side}_tuberosity"])
+
+
 def build(config: ImpactConfig) -> ImpactModel:
     """Build the impact scene around the seated occupant and compile it."""
     o = replace(config.model, reference_posture=config.reference_posture())
@@ -529,6 +545,7 @@ def build(config: ImpactConfig) -> ImpactModel:
     set_posture(ref2, d2, **config.posture())
     face, front_body, pad = _impactor(spec, config, knee_front(ref2, d2, knee.geoms) + (knee.skin, 0.0, 0.0))
     model = spec.compile()
+    _check_posture(config, model, face, knee)
     driver = muscle_driver(model, layout, config.activation_set(), o)
     pads = foam.BolsterDriver(model, [pad], hold_at_set=True) if pad is not None else None
     return ImpactModel(config, model, layout, shells, driver, pads, knee.bind(model, front_body) if knee.bind else None,

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import cast
+from typing import Any, cast
 
 import mujoco
 import numpy as np
@@ -26,6 +26,7 @@ from kth.muscles.activation import ActivationCurve, Preactivated
 from kth.muscles.activation_sets import ActivationSet
 from kth.muscles.actuation import MuscleDriver
 from kth.scenarios import seat
+from kth.scenarios.posture_check import check_knee_meets_face, check_no_penetration, colliding_geoms
 from kth.scenarios.sled import foam, knee_foam, pedal, symmetry
 from kth.scenarios.sled import pulse as pulses
 from kth.scenarios.sled.config import SledConfig, braking_curve, presets
@@ -157,7 +158,7 @@ def upper_body_mass(occupant: Occupant, occupant_model_mass: float) -> float:
 KNEE_CLEARANCE = 0.005
 
 
-def knee_clearance(model: mujoco.MjModel, data: mujoco.MjData, config: SledConfig) -> float:
+def knee_clearance(model: mujoco.MjModel, data: mujoco.MjData, config: Any) -> float:
     """The half-width of each knee's bolster face [m] in the posture on ``data``: knee_foam.FACE_HALF's, or half the
     lateral spacing of the knees where they are closer (adducted thighs).
 
@@ -168,7 +169,7 @@ def knee_clearance(model: mujoco.MjModel, data: mujoco.MjData, config: SledConfi
     """
     boxes = {s: model.geom(f"patella_{s}_box").id for s in SIDES}
     y = {s: float(data.geom_xpos[g][1]) for s, g in boxes.items()}
-    spacing = abs(y["r"] - y["l"])
+    spacing = y["l"] - y["r"]  # signed (the left knee on +y): knees crossed past each other read negative
     width = {s: float(np.abs(data.geom_xmat[g].reshape(3, 3)[1]) @ model.geom_size[g]) for s, g in boxes.items()}
     need = width["r"] + width["l"] + KNEE_CLEARANCE
     add = config.posture_deg("hip_adduction_deg")
@@ -176,7 +177,7 @@ def knee_clearance(model: mujoco.MjModel, data: mujoco.MjData, config: SledConfi
         raise ConfigError(f"hip_adduction_deg {add:g}: the knees would be {spacing * 1e3:.0f} mm apart (centres), "
                           f"through each other (their contact boxes need {need * 1e3:.0f} mm); use less adduction")
     half = min(knee_foam.FACE_HALF[0], 0.5 * spacing)
-    if config.bolster_kind == "foam" and half < knee_foam.FACE_HALF[0]:
+    if getattr(config, "bolster_kind", None) == "foam" and half < knee_foam.FACE_HALF[0]:  # (also the impact's)
         raise ConfigError(f"hip_adduction_deg {add:g}: the indented-foam bolster's faces "
                           f"({2e3 * knee_foam.FACE_HALF[0]:.0f} mm wide) would overlap with the knees "
                           f"{spacing * 1e3:.0f} mm apart; use bolster = plate")
@@ -387,6 +388,21 @@ def assemble_scene(config: SledConfig) -> SledSpec:
                     knee_tissue)
 
 
+def check_seated_scene(config: SledConfig, model: mujoco.MjModel, occupant: np.ndarray, faces: list[str]) -> None:
+    """The posture fits the sled (kth.scenarios.posture_check), before any step: nothing starts through the seat,
+    the floor, a bolster face or the other leg, and each knee's contact is the occupant's part nearest its bolster
+    face. ConfigError naming the posture fields otherwise."""
+    data = mujoco.MjData(model)
+    set_posture(model, data, **config.posture(), sides=config.sides)
+    check_no_penetration(model, data, config, "sled")
+    others = colliding_geoms(model, occupant)
+    for face in faces:  # bolster_{side}_face
+        side = face.split("_")[1]
+        skin = KneeTissue.load().thickness if config.bolster_kind == "plate_tissue" else 0.0
+        check_knee_meets_face(model, data, config, face, [f"knee_{side}_contact"], skin, others, "sled",
+                              front=[f"tibia_{side}_tuberosity"])
+
+
 def compile_scene(scene: SledSpec) -> SledModel:
     """Compile an assembled sled scene and bind its per-step drivers."""
     config, o, layout, bolsters = scene.config, scene.options, scene.layout, scene.bolsters
@@ -409,6 +425,7 @@ def compile_scene(scene: SledSpec) -> SledModel:
                               cast(tuple[float, float],
                                    tuple(float(x) for x in config.preset_value("lumbar_passive_theta_rad"))),
                               int(model.jnt_qposadr[jl.id]), int(model.jnt_dofadr[jl.id]))
+    check_seated_scene(config, model, occupant, [b.geom for b in bolsters])
     kdrv = knee_foam.KneeFoamDriver(model, scene.knee_bolsters) if scene.knee_bolsters else None
     tissue = KneeTissue.load() if scene.knee_tissue else None
     tdrv = [TissueContactDriver(model, tissue, model.body(f"femur_{s}_distal").id, local,

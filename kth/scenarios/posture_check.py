@@ -1,0 +1,91 @@
+"""Whether a seated posture fits its scene, from the built model's geometry at that posture (forward kinematics and
+MuJoCo's collision distances, no step): checked before any simulation, as a ConfigError naming the posture fields."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import mujoco
+
+from kth.errors import ConfigError
+
+#: Penetration [m] beyond which a contact at the posture counts as a body through a scene part or another body [A]:
+#: 1 mm. The seat, floor and bolster faces are placed at touch (0 mm: kth.scenarios.seat, the sled scene), so every
+#: posture inside the seat's design starts with none; the rejected ones start 6-143 mm through (a tibia 17 mm into
+#: its bolster face at hip 110 / knee 60 and at knee 30; the thighs 37-143 mm through each other at adduction 10-30
+#: in the impact scene), which the contact solver then throws apart during the settle. The thighs' flesh capsules
+#: on each other are left out: soft tissue pressed together as the thighs adduct (at +5 deg, the README's grid, they
+#: overlap), the bones and the knees' boxes still count.
+PENETRATION_TOL = 1e-3
+#: How much nearer a face than the knee's contact another body part may lie and still count as the knee's front
+#: [m]: the knee tissue's thickness (kth/data/knee_tissue.toml, 8 mm), the anterior knee that meets a face (patella and
+#: tibial tuberosity: the tissue law's drops), and the penetration tolerance. Measured nearest parts: NB0221's neutral
+#: posture, its tibial tuberosity 3 mm nearer its bolster than the patella's contact box; hip 105 deg, the tibia 2 mm;
+#: knee 60 deg, the tibia's shaft 25 mm (the shin meets the face first).
+FIRST_TOUCH_TOL = 0.008 + PENETRATION_TOL
+
+
+def posture_fields(config: Any) -> str:
+    """The posture fields and their values, as an error message starts (``hip_flexion_deg 110 / knee_deg 60``)."""
+    from kth.scenarios.sled.config import POSTURE_KEYS  # (the sled package imports this module)
+
+    return " / ".join(f"{k} {config.posture_deg(k):g}" for k in POSTURE_KEYS)
+
+
+def _names(fields: str) -> str:
+    return " / ".join(part.split(" ")[0] for part in fields.split(" / "))
+
+
+def check_no_penetration(model: mujoco.MjModel, data: mujoco.MjData, config: Any, what: str) -> None:
+    """ConfigError unless every contact of the posed scene on ``data`` (after mj_forward) is within PENETRATION_TOL:
+    no leg through a seat, floor, bolster or impactor part, nor through the other leg."""
+    def soft(c: Any) -> bool:  # the thighs' flesh on flesh (or on the half model's plane): soft tissue pressed
+        names = (model.geom(c.geom1).name, model.geom(c.geom2).name)  # together as the thighs adduct
+        return all(n.endswith("_flesh") or n == "symmetry_plane" for n in names)
+
+    worst = min((c for c in data.contact[:data.ncon] if not soft(c)), key=lambda c: c.dist, default=None)
+    if worst is None or worst.dist >= -PENETRATION_TOL:
+        return
+    fields = posture_fields(config)
+    raise ConfigError(f"{_names(fields)}: in the {what} at {fields} deg, {model.geom(worst.geom1).name} and "
+                      f"{model.geom(worst.geom2).name} start {-1e3 * worst.dist:.0f} mm through each other (criterion: "
+                      f"no contact more than {1e3 * PENETRATION_TOL:g} mm in before the settle); choose a posture "
+                      "whose legs clear the seat, the knee's face and each other")
+
+
+def _distance(model: mujoco.MjModel, data: mujoco.MjData, g1: int, g2: int, distmax: float) -> float:
+    return float(mujoco.mj_geomDistance(model, data, g1, g2, distmax, None))
+
+
+def colliding_geoms(model: mujoco.MjModel, bodies: Iterable[int]) -> list[int]:
+    """The geoms of ``bodies`` that take part in contacts (nonzero contype or conaffinity)."""
+    body_set = set(int(b) for b in bodies)
+    return [g for g in range(model.ngeom) if int(model.geom_bodyid[g]) in body_set
+            and (model.geom_contype[g] or model.geom_conaffinity[g])]
+
+
+def check_knee_meets_face(model: mujoco.MjModel, data: mujoco.MjData, config: Any, face: str,
+                          knee: Sequence[str], skin: float, others: Iterable[int], what: str,
+                          front: Sequence[str] = ()) -> None:
+    """ConfigError unless the knee's contact (``knee`` geoms, ``skin`` of tissue ahead of them) is the part of the
+    occupant nearest the ``face`` geom on the posed ``data``: no shin, foot, thigh or other knee lies nearer, so the
+    face meets the knee's front first (criterion stated in the message). ``others``: the occupant geoms to compare;
+    ``front``: geoms that belong to the knee's front as well (the tibial tuberosity, on the plate with the patella in
+    the knee tissue's drops: at hip flexion 105 deg it lies 17 mm nearer the bolster than the patella's box)."""
+    f = model.geom(face).id
+    kid = [model.geom(k).id for k in knee]
+    reach = 1.0  # m: farther than any scene puts a face from its knee
+    d_knee = min(_distance(model, data, k, f, reach) for k in kid) - skin
+    skip = set(kid) | {model.geom(n).id for n in front}
+    for g in others:
+        if g in skip:
+            continue
+        d = _distance(model, data, g, f, reach)
+        if d < d_knee - FIRST_TOUCH_TOL:
+            fields = posture_fields(config)
+            raise ConfigError(f"{_names(fields)}: in the {what} at {fields} deg, {model.geom(g).name} lies "
+                              f"{1e3 * (d_knee - d):.0f} mm nearer the {face} than the knee's front (criterion: the "
+                              f"face meets the knee first, nothing else more than {1e3 * FIRST_TOUCH_TOL:g} mm "
+                              "nearer it than the knee); choose a posture that brings the knee to the face")
+
