@@ -216,8 +216,10 @@ def _cmd_sled(args: argparse.Namespace) -> int:
         print(f"wrote {args.rerun}")
     pre = summary["preload_N"]
     pk = summary["peak_axial_N"]
+    ff = summary["first_fracture_s"]  # ms to 0.1 ms: the 1e-4 s timestep's resolution
+    fracture = f"{1e3 * ff:.1f} ms ({summary['first_fracture_site']})" if ff is not None else "none"
     print(f"pre-load L/R {pre['l']:.0f}/{pre['r']:.0f} N; peak midshaft L/R {pk['l_mid']:.0f}/{pk['r_mid']:.0f} N"
-          f" (CFC 600); first fracture {summary['first_fracture_s']}; wall {run.wall_s:.1f} s")
+          f" (CFC 600); first fracture {fracture}; wall {run.wall_s:.1f} s")
     drift = max(summary["preload_drift_N_per_s"].values(), key=abs) * sled.DRIFT_WINDOW
     if abs(drift) > sled.DRIFT_FLAG_N:
         print(f"note: the pre-load was still settling ({drift:+.0f} N over the last "

@@ -8,7 +8,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, cast
+from typing import Any, TypeVar, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -24,6 +24,15 @@ from kth.errors import ConfigError
 #   x_ground = x_sled + (x0 + displacement(t, v0)) axis,  v_ground = v_sled + velocity(t, v0) axis,
 #   a_ground = a_sled - accel(t) axis.
 
+# Pulse files in another sign: a table (CSV, or an ISO-MME sled channel) written in SAE J211's sign gives the
+# sled's ACCELERATION along travel, negative while the pulse slows it; it is negated where it is read
+# (``PULSE_SIGNS``), so that every pulse kth holds (``to_dict``, presets, sweeps, summaries) is deceleration positive.
+
+#: Signs a pulse table is read in: kth's (deceleration positive, the default) or SAE J211's (the sled's acceleration
+#: along its travel, negative while braking: kth's own ISO-MME export of ``10SLED000000ACX0``).
+PULSE_SIGNS: tuple[str, ...] = ("deceleration_positive", "j211")
+#: The command-line suffix that reads a CSV table in J211 sign.
+J211_SUFFIX = ":j211"
 #: Standard gravity [m/s^2] [C] (3rd CGPM 1901; SAE J211 "g" unit), for tables given in g.
 STANDARD_GRAVITY = 9.80665
 #: NB0221 sled velocity 13.41 m/s (30 mph) [C] (thesis 7.1-7.2: "target velocity of the sled was 30 mph";
@@ -314,22 +323,29 @@ class TabulatedPulse(PiecewiseLinearPulse):
     """A measured or designed pulse, linear between rows; zero outside the table."""
 
     @classmethod
-    def from_csv(cls, path: str | Path) -> TabulatedPulse:
+    def from_csv(cls, path: str | Path, sign: str = "deceleration_positive") -> TabulatedPulse:
         """Read a pulse table.
 
         The header must be ``t_s,accel_mps2`` (deceleration in m/s^2) or ``t_s,accel_g`` (in standard g, 9.80665
-        m/s^2). Deceleration is positive slowing the sled. Time must be strictly increasing; two rows at least.
+        m/s^2). Deceleration is positive slowing the sled; with ``sign="j211"`` the values are the sled's
+        acceleration along travel (SAE J211, negative while braking) and are negated here. A table whose values
+        integrate to a sled sped up (mostly negative in kth's sign, mostly positive in J211's) is refused: it is
+        the other sign's. Time must be strictly increasing; two rows at least.
 
         Args:
             path: CSV file.
+            sign: One of ``PULSE_SIGNS``.
 
         Returns:
-            The pulse.
+            The pulse, deceleration positive.
 
         Raises:
             ConfigError: Missing file, wrong header, wrong column count, non-numeric or NaN/inf value,
-                non-increasing time, fewer than two rows (the message names file, line and field).
+                non-increasing time, fewer than two rows, a table in the other sign (the message names file,
+                line and field, or the option that reads the other sign).
         """
+        if sign not in PULSE_SIGNS:
+            raise ConfigError(f"pulse sign {sign!r} is not valid; valid: {', '.join(PULSE_SIGNS)}")
         p = Path(path)
         if not p.is_file():
             raise ConfigError(f"pulse CSV {str(p)!r} does not exist.")
@@ -371,7 +387,90 @@ class TabulatedPulse(PiecewiseLinearPulse):
             acc.append(vals[1] * scale)
         if len(ts) < 2:
             raise ConfigError(f"pulse CSV {p.name}: needs at least two data rows; got {len(ts)}.")
-        return cls(ts, acc)
+        if sign == "j211":  # exact: the same deceleration as the positive twin, bit for bit
+            acc = [-a for a in acc]
+        return check_decelerating(cls(ts, acc), f"pulse CSV {p.name}", sign)
+
+
+_Table = TypeVar("_Table", bound=PiecewiseLinearPulse)
+
+
+def check_decelerating(pulse: _Table, where: str, sign: str = "deceleration_positive") -> _Table:
+    """``pulse`` itself, or ConfigError (one line) when its table integrates to a sled sped up: read in the wrong
+    sign, which would run another crash silently (the sled starting at -delta-v, the knees met later and softer).
+
+    Args:
+        pulse: The table as read, deceleration positive.
+        where: What the table came from, for the message.
+        sign: The sign it was read in (``PULSE_SIGNS``), to name the other one's option.
+    """
+    dv = pulse.delta_v
+    if dv >= 0.0:
+        return pulse
+    if sign == "j211":
+        raise ConfigError(f"{where}: read in SAE J211 sign (sled acceleration) its values are mostly positive and "
+                          f"integrate to a sled sped up ({-dv:.3g} m/s); a deceleration-positive table is read "
+                          "without the ':j211' suffix (--pulse csv:PATH)")
+    raise ConfigError(f"{where}: its values are mostly negative and integrate to a sled sped up ({-dv:.3g} m/s); kth "
+                      "expects deceleration positive (slowing the sled); a table in SAE J211 sign (the sled's "
+                      "acceleration, negative while braking, as kth's ISO-MME export writes it) is read with "
+                      "--pulse csv:PATH:j211")
+
+
+#: Units of an ISO-MME acceleration channel kth reads, with their factor to m/s^2 (the code list's default unit for
+#: AC is m/(s*s) [C: pyisomme/channel_codes.xml]; kth writes m/s^2; g is standard gravity [C]).
+ISOMME_ACCEL_UNITS: dict[str, float] = {"m/s^2": 1.0, "m/(s*s)": 1.0, "m/s2": 1.0, "m/s**2": 1.0, "m/s²": 1.0,
+                                        "g": STANDARD_GRAVITY}
+#: Share of the pulse's delta-v allowed before the channel's time zero, where the pulse clock starts (pre-trigger
+#: noise), and of its peak still acting at the channel's end [A: a pulse losing more than 1 % is another crash].
+ISOMME_CUT_FRACTION = 0.01
+
+
+def isomme_pulse(directory: str | Path) -> TabulatedPulse:
+    """The sled pulse of an ISO/TS 13499 (ISO-MME) folder: its sled acceleration channel along travel,
+    ``?0SLED0000??ACX?`` (as ``10SLED000000ACX0``, kth's own export), SAE J211 sign (negative while braking),
+    in g or m/s^2 by its Unit line; the samples from the channel's time zero on (the pulse clock's start).
+
+    Raises:
+        ConfigError: No such channel or several, an unknown unit, or a channel that loses more than
+            ``ISOMME_CUT_FRACTION`` of the pulse before time zero or stops while it still acts (one line, naming
+            the folder).
+    """
+    from kth.results.isomme import read_isomme
+
+    where = f"pulse isomme:{directory}"
+    try:
+        test = read_isomme(directory)
+    except ConfigError as e:
+        raise ConfigError(f"{where}: {e}") from None
+    sled = [c for c in test.channels
+            if c.iso_code[2:6] == "SLED" and c.iso_code[12:15] == "ACX" and c.iso_code[1] == "0"]
+    if len(sled) > 1:  # the unfiltered one where both are there
+        sled = [c for c in sled if c.iso_code[15] == "0"] or sled
+    if len(sled) != 1:
+        found = ", ".join(c.iso_code for c in sled) or "none"
+        raise ConfigError(f"{where}: needs one sled acceleration channel along travel (?0SLED0000??ACX?); found "
+                          f"{found}")
+    ch = sled[0]
+    unit = ch.unit.strip()
+    if unit not in ISOMME_ACCEL_UNITS:
+        raise ConfigError(f"{where}: channel {ch.iso_code} has unit {unit!r}; valid: "
+                          f"{', '.join(ISOMME_ACCEL_UNITS)}")
+    t = ch.time
+    decel = -ch.values * ISOMME_ACCEL_UNITS[unit]  # J211: the sled's acceleration along travel
+    keep = t >= 0.0
+    if np.count_nonzero(keep) < 2:
+        raise ConfigError(f"{where}: channel {ch.iso_code} has fewer than two samples from time zero on")
+    pulse = check_decelerating(TabulatedPulse(t[keep], decel[keep]), f"{where} ({ch.iso_code})", "j211")
+    if np.any(~keep):
+        before = float(np.sum(np.abs(decel[~keep]))) * ch.dt
+        if before > ISOMME_CUT_FRACTION * abs(pulse.delta_v):
+            raise ConfigError(f"{where}: channel {ch.iso_code} changes the sled's speed by {before:.3g} m/s before "
+                              "its time zero, where the pulse clock starts")
+    if abs(float(decel[-1])) > ISOMME_CUT_FRACTION * pulse.peak:
+        raise ConfigError(f"{where}: channel {ch.iso_code} ends at {1e3 * float(t[-1]):.1f} ms with "
+                          f"{float(decel[-1]) / STANDARD_GRAVITY:.3g} g still acting: the pulse would stop short")
+    return pulse
 
 
 class Shifted(Pulse):
@@ -438,22 +537,29 @@ def make_pulse(spec: Mapping[str, Any], *, where: str = "pulse") -> Pulse:
     if shape == "trapezoid":
         return Trapezoid(spec["delta_v_mps"], spec["duration_s"], spec["rise_s"], spec["fall_s"], t0=t0)
     if shape == "table":
-        return TabulatedPulse(spec["t_s"], spec["accel_mps2"])
+        return check_decelerating(TabulatedPulse(spec["t_s"], spec["accel_mps2"]), f"{where}.accel_mps2")
     return Shifted(make_pulse(spec["base"], where=f"{where}.base"), t0)
 
 
 def parse_pulse(text: str, *, where: str = "--pulse") -> Pulse:
-    """A pulse from its command-line form: ``half_sine:DV:T``, ``trapezoid:DV:T:RISE:FALL`` or ``csv:PATH``.
+    """A pulse from its command-line form: ``half_sine:DV:T``, ``trapezoid:DV:T:RISE:FALL``, ``csv:PATH``
+    (deceleration positive), ``csv:PATH:j211`` (the table in SAE J211 sign, negated as read) or ``isomme:DIR`` (an
+    ISO-MME folder's sled acceleration channel, :func:`isomme_pulse`).
 
     Raises:
         ConfigError: A form not listed, or parameters that are not numbers (naming ``where``).
     """
     kind, _, rest = text.partition(":")
     if kind == "csv":
+        if rest.endswith(J211_SUFFIX):
+            return TabulatedPulse.from_csv(Path(rest[:-len(J211_SUFFIX)]), sign="j211")
         return TabulatedPulse.from_csv(Path(rest))
+    if kind == "isomme":
+        return isomme_pulse(Path(rest))
     forms = {"half_sine": "half_sine:DV:T", "trapezoid": "trapezoid:DV:T:RISE:FALL"}
     if kind not in forms:
-        raise ConfigError(f"{where}: unknown pulse {text!r}; valid: {', '.join(forms.values())}, csv:PATH")
+        raise ConfigError(f"{where}: unknown pulse {text!r}; valid: {', '.join(forms.values())}, csv:PATH, "
+                          "csv:PATH:j211, isomme:DIR")
     try:
         nums = [float(x) for x in rest.split(":")] if rest else []
     except ValueError:
