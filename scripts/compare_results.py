@@ -10,7 +10,7 @@ compared by its kind:
 * CSV: cell by cell; numeric cells must be the same float (the sign of a zero included, NaN equals NaN), other
   cells the same text. The largest absolute / relative difference is reported per file and column.
 * JSON: recursively; numbers exact, everything else equal. Keys that hold wall times or where a run ran
-  (IGNORED_JSON_KEYS) are skipped.
+  (IGNORED_JSON_KEYS) are skipped; a run folder's run.json without the checksums of its presence-only files.
 * .npz: the same arrays (names, dtypes, shapes), element by element exact.
 * Parquet: every part file of a folder read together (part names carry a time stamp and a process id), rows
   matched by the case id column and sorted; the sweeps store's non-deterministic columns (NONDETERMINISTIC:
@@ -205,9 +205,21 @@ def _walk_json(res: FileResult, a, b, path: str) -> None:
         res.value(path or "<root>", a, b)
 
 
+def _without_presence_only(marker):
+    """A run folder's run.json (kth.results.run_folder) less the sizes and checksums of its presence-only files (a
+    PNG's bytes may differ where its numbers do not)."""
+    if isinstance(marker, dict) and isinstance(marker.get("files"), dict):
+        marker = {**marker, "files": {k: v for k, v in marker["files"].items()
+                                      if Path(k).suffix.lower() not in PRESENCE_ONLY}}
+    return marker
+
+
 def compare_json(a: Path, b: Path, rel: str = "") -> FileResult:
     res = FileResult(rel or a.name, "json")
-    _walk_json(res, json.loads(a.read_text()), json.loads(b.read_text()), "")
+    x, y = json.loads(a.read_text()), json.loads(b.read_text())
+    if a.name == "run.json":
+        x, y = _without_presence_only(x), _without_presence_only(y)
+    _walk_json(res, x, y, "")
     return res
 
 

@@ -300,3 +300,22 @@ def test_compare_writes_its_folder_whole_with_a_sled_run_folder_per_set(finished
     capsys.readouterr()
     assert main(["compare", *TINY, "--sets", "passive", "--out", str(finished)]) == 2
     _one_line(capsys, "--out", "kth sled folder, not a kth compare one")
+
+
+def test_compare_results_reads_run_json_without_the_png_checksums(finished, tmp_path):
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "compare_results.py"
+    spec = importlib.util.spec_from_file_location("compare_results_rf", path)
+    cr = importlib.util.module_from_spec(spec)
+    sys.modules["compare_results_rf"] = cr
+    spec.loader.exec_module(cr)
+    a, b = _copy(finished, tmp_path / "a"), _copy(finished, tmp_path / "b")
+    with open(b / "femur_stress.png", "ab") as f:  # image bytes may differ (PNG: presence only)
+        f.write(b"\0")
+    restamp(b)
+    assert all(r.identical for r in cr.compare_trees(a, b))
+    (b / "summary.json").write_text((b / "summary.json").read_text().replace('"run_id": "', '"run_id": "x'))
+    restamp(b)
+    bad = {r.rel for r in cr.compare_trees(a, b) if not r.identical}
+    assert bad == {"summary.json", "run.json"}
