@@ -223,7 +223,7 @@ def write_folder(out: str | Path, kind: str, write: Callable[[Path], T], *, run_
     Raises:
         ConfigError: ``out`` cannot be written or holds another kind of run (check_out).
     """
-    out = Path(os.path.abspath(check_out(out, kind, field)))
+    out = Path(os.path.realpath(check_out(out, kind, field)))  # a link to a folder: its folder is replaced
     out.parent.mkdir(parents=True, exist_ok=True)
     _remove_stale(out)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}{_PARTIAL}{os.getpid()}-", dir=out.parent))
