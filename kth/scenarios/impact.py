@@ -46,6 +46,7 @@ from kth.muscles.actuation import MuscleDriver
 from kth.scenarios import seat
 from kth.scenarios.divergence import StepGuard, active_warnings, check_health, step_recorded
 from kth.scenarios.posture_check import check_knee_meets_face, check_no_penetration, colliding_geoms
+from kth.scenarios.seated import check_seated, seated_start
 from kth.scenarios.sled import foam
 from kth.scenarios.sled.config import POSTURE_KEYS, SUPPORTED_TIMESTEPS, check_posture_angles, model_muscles
 from kth.scenarios.sled.scene import LEG_CONTACT_BIT, knee_clearance, muscle_driver, upper_body_mass
@@ -587,6 +588,7 @@ def run(im: ImpactModel) -> ImpactRun:
     cfg, m = im.config, im.model
     data = mujoco.MjData(m)
     set_posture(m, data, **cfg.posture())
+    seated = seated_start(m, data, SIDES)
     dt = float(m.opt.timestep)
     n_settle = int(round(cfg.settle_s / dt))
     n_total = n_settle + int(round(cfg.duration_s / dt))
@@ -624,6 +626,7 @@ def run(im: ImpactModel) -> ImpactRun:
     row = 0
     for step in range(n_total + 1):
         if step == n_settle:  # release: the face `gap` ahead of the knee, the pendulum at its speed
+            check_seated(m, data, seated, context)  # the occupant still sits as posed (kth.scenarios.seated)
             mujoco.mj_forward(m, data)
             x_face = data.xpos[front_id][0]
             data.qpos[s_q] += knee_front(m, data, im.knee_geoms)[0] + im.knee_skin + cfg.gap_m - x_face

@@ -19,6 +19,7 @@ from kth.body.skeleton import SECTIONS as CUTS
 from kth.body.skeleton import set_posture
 from kth.errors import SimulationError
 from kth.scenarios.divergence import StepGuard, check_health, step_recorded
+from kth.scenarios.seated import check_seated, seated_start
 from kth.scenarios.sled import foam, pedal, symmetry
 from kth.scenarios.sled.config import (
     DRIFT_WINDOW,
@@ -238,6 +239,7 @@ def run(sm: SledModel, *, record_frames: int = 0, progress: Callable[[float], No
     m = sm.model
     data = mujoco.MjData(m)
     set_posture(m, data, **cfg.posture(), sides=cfg.sides)
+    seated = seated_start(m, data, cfg.sides)
     for tissue in sm.knee_tissue:  # relaxed (a model may be run again)
         tissue.reset()
     dt = m.opt.timestep
@@ -287,6 +289,8 @@ def run(sm: SledModel, *, record_frames: int = 0, progress: Callable[[float], No
     context = f"sled {cfg.preset} {cfg.activation_set().name}"  # once: activation_set() reads the muscle tables
     guard = StepGuard(m, data, context)
     for step in range(k * n_pre, n_total + 1):
+        if step == n_settle:  # the settle's end: the occupant must still sit as posed (kth.scenarios.seated)
+            check_seated(m, data, seated, context)
         sm.apply(data, field[step])
         if step >= first:
             # The foam force written for this step and the crush it came from: the state at the step's start, the

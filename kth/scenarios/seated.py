@@ -1,0 +1,77 @@
+"""Whether a settle ended seated: the state at the end of a scene's settle checked against the posture it started
+from, so that a run whose occupant fell off the seat, folded its legs or was pushed through a part is not reported
+as a crash result (UnseatedError, exit status 5)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from kth.body.skeleton import SECTIONS
+from kth.errors import UnseatedError
+from kth.scenarios.divergence import STATE_SPEC, active_warnings, state_dump
+
+#: How far a knee centre may settle from where the posture put it [m] [A]: settled runs move it <= 33 mm (the large
+#: male at hip 105 / adduction +5, the thighs sinking into the seat; 1-2 mm at the neutral posture, passive and set 1,
+#: rigid and flex), unseatable ones 258-725 mm (knee 30; hip 110 / knee 60, the legs folding under the seat).
+KNEE_TOL_M = 0.10
+#: How far the pelvis origin may settle [m] [A]: settled <= 3 mm, unseatable 66-190 mm.
+PELVIS_TOL_M = 0.03
+#: Deepest contact penetration at the settle's end [m] [A]: settled <= 1.5 mm (a sole on the toe pan, flex shells),
+#: unseatable 11-79 mm (a thigh's flesh through the seat, the upper body through the seat back).
+PENETRATION_M = 0.005
+#: Largest femur section force at the settle's end [N]: FMVSS 208's femur limit for the mid-size male dummy, 10 kN
+#: (kth/data/criteria.toml [fmvss208]) [C]: a static pre-load at an injury limit is no seated state. Settled sets
+#: carry <= 1.55 kN (set 1, the large male); the unseatable hip 110 / knee 60 settle carried 52 kN.
+PRELOAD_MAX_N = 10_000.0
+
+
+@dataclass(frozen=True)
+class SeatedStart:
+    """Where the posture put the occupant (world frame, m), kept to compare the settle's end with."""
+
+    sides: tuple[str, ...]
+    knees: dict[str, np.ndarray]
+    pelvis: np.ndarray
+
+
+def seated_start(model: mujoco.MjModel, data: mujoco.MjData, sides: Sequence[str]) -> SeatedStart:
+    """The knee centres and pelvis origin on the freshly posed ``data``."""
+    return SeatedStart(tuple(sides), {s: data.site_xpos[model.site(f"femur_{s}_knee_centre").id].copy()
+                                      for s in sides}, data.xpos[model.body("pelvis").id].copy())
+
+
+def check_seated(model: mujoco.MjModel, data: mujoco.MjData, start: SeatedStart, context: str) -> None:
+    """Raise UnseatedError (its ``state`` the state at the settle's end) unless the occupant on ``data`` still sits
+    as posed: knees within KNEE_TOL_M and the pelvis within PELVIS_TOL_M of their start, no contact deeper than
+    PENETRATION_M, no femur section force beyond PRELOAD_MAX_N. Reads ``data`` as the last mj_step left it (its
+    kinematics, contacts and sensors those of that step's start), changing nothing."""
+    problems = []
+    for s in start.sides:
+        moved = float(np.linalg.norm(data.site_xpos[model.site(f"femur_{s}_knee_centre").id] - start.knees[s]))
+        if moved > KNEE_TOL_M:
+            problems.append(f"the {s} knee {1e3 * moved:.0f} mm from where the posture put it "
+                            f"(limit {1e3 * KNEE_TOL_M:.0f} mm)")
+    moved = float(np.linalg.norm(data.xpos[model.body("pelvis").id] - start.pelvis))
+    if moved > PELVIS_TOL_M:
+        problems.append(f"the pelvis {1e3 * moved:.0f} mm off its seat position (limit {1e3 * PELVIS_TOL_M:.0f} mm)")
+    deepest = min(data.contact[:data.ncon], key=lambda c: c.dist, default=None)
+    if deepest is not None and -deepest.dist > PENETRATION_M:
+        problems.append(f"{model.geom(deepest.geom1).name} {1e3 * -deepest.dist:.0f} mm into "
+                        f"{model.geom(deepest.geom2).name} (limit {1e3 * PENETRATION_M:g} mm)")
+    for s in start.sides:
+        for c in SECTIONS:
+            adr = int(model.sensor(f"femur_{s}_{c}_force").adr[0])
+            f = float(np.linalg.norm(data.sensordata[adr:adr + 3]))
+            if f > PRELOAD_MAX_N:
+                problems.append(f"femur_{s} {c} carrying {f / 1e3:.0f} kN (limit {PRELOAD_MAX_N / 1e3:g} kN)")
+    if not problems:
+        return
+    state = np.empty(mujoco.mj_stateSize(model, STATE_SPEC))
+    mujoco.mj_getState(model, data, state, STATE_SPEC)
+    raise UnseatedError(f"{context}: the settle ended in no seated state: {'; '.join(problems)}; the state at the "
+                        "settle's end is in the failure record (a longer settle does not help: choose another "
+                        "posture)", state_dump(model, state, active_warnings(data)))

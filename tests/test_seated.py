@@ -1,0 +1,55 @@
+"""Issue 28: a settle that ends in a state no occupant can sit in fails (UnseatedError, exit status 5) before the
+crash, with the state in its failure record (kth.scenarios.seated)."""
+
+from __future__ import annotations
+
+import json
+
+import mujoco
+import pytest
+
+from kth import cli
+from kth.body.model import ModelOptions
+from kth.body.skeleton import set_posture
+from kth.errors import UnseatedError
+from kth.scenarios import seated
+from kth.scenarios.sled import SledConfig, build, run
+from kth.scenarios.sled import scene as sled_scene
+
+RIGID = ModelOptions(shells="none")
+
+
+def test_a_posed_occupant_is_seated_and_a_moved_one_is_not():
+    cfg = SledConfig(model=RIGID, duration=0.01)
+    sm = build(cfg)
+    d = mujoco.MjData(sm.model)
+    set_posture(sm.model, d, **cfg.posture())
+    start = seated.seated_start(sm.model, d, cfg.sides)
+    seated.check_seated(sm.model, d, start, "test")
+    moved = seated.SeatedStart(start.sides, {s: k + (0.0, 0.0, 0.2) for s, k in start.knees.items()}, start.pelvis)
+    with pytest.raises(UnseatedError, match="knee 200 mm from where the posture put it") as e:
+        seated.check_seated(sm.model, d, moved, "test")
+    assert len(e.value.state["qpos"]) == sm.model.nq and e.value.exit_status == 5
+
+
+@pytest.fixture
+def no_posture_check(monkeypatch):
+    """The reproductions of issue 28 as main ran them: the scene's posture check (posture_check) left out."""
+    monkeypatch.setattr(sled_scene, "check_seated_scene", lambda *a, **k: None)
+
+
+@pytest.mark.parametrize("posture", [dict(hip_flexion_deg=110.0, knee_deg=60.0), dict(knee_deg=30.0)])
+def test_an_unseatable_settle_fails_before_the_crash(no_posture_check, posture):
+    """Main exited 0 with a 52 kN pre-load (hip 110 / knee 60) or a 'fracture' of the knees riding over the
+    bolster (knee 30); the settle's end is no seated state (knees 236-553 mm off, femur 21-74 kN)."""
+    with pytest.raises(UnseatedError, match="the settle ended in no seated state"):
+        run(build(SledConfig(model=RIGID, duration=0.01, **posture)))
+
+
+def test_cli_exits_5_with_the_failure_record(no_posture_check, tmp_path):
+    out = tmp_path / "run"
+    rc = cli.main(["sled", "--shells", "none", "--duration", "0.01", "--hip-flexion-deg", "110", "--knee-deg", "60",
+                   "--out", str(out)])
+    assert rc == 5
+    record = json.loads((out / cli.FAILURE_RECORD).read_text())
+    assert record["exit_status"] == 5 and record["state"]["time_s"] == pytest.approx(0.3, abs=1e-3)
