@@ -20,7 +20,7 @@ from matplotlib.figure import Figure
 
 from kth.body.anatomy import SIDES
 from kth.errors import ConfigError
-from kth.results import plots, run_folder
+from kth.results import occupant_criteria, plots, run_folder
 from kth.results.sled_outputs import draw_protocol_panel
 
 #: Per protocol: its title, the body regions of its full report kth does not simulate, and the femur rows shown
@@ -54,7 +54,7 @@ def _rows(protocol: str, inj: Mapping[str, Any]) -> list[tuple[str, str]]:
     """The protocol's values of one leg, as (label, text)."""
     peak = f"{inj['peak_N'] / 1e3:.2f} kN"
     if protocol == "fmvss208":
-        return [("peak femur force", peak), ("limit", f"{inj['fmvss208_limit_N'] / 1e3:.2f} kN"),
+        return [("peak femur force", peak), ("limit", f"{inj['fmvss208_limit_N']:,.0f} N"),  # exact: 6,805 N
                 ("result", "pass" if inj["fmvss208_pass"] else "fail")]
     if protocol == "euro_ncap":
         ll = inj["euro_ncap_lower_limit"]
@@ -110,6 +110,9 @@ def _read_run(run_dir: Path, protocol: str) -> tuple[dict, np.ndarray, dict[str,
         raise ConfigError(f"run_dir: {sp} has no injury results")
     if summary.get("run_id") != marker["run_id"]:
         raise ConfigError(f"run_dir: {sp} is run {summary.get('run_id')}'s, the folder run {marker['run_id']}'s")
+    why = occupant_criteria.not_applicable(protocol, _size(summary))  # before the nulls it explains
+    if why is not None:
+        raise ConfigError(f"--protocol {protocol}: run_dir {run_dir}'s occupant: {why}")
     _check_fields(sp, summary, protocol)
     cols = {n: np.asarray(data[n], dtype=float) for n in data.dtype.names}
     for name in ["t_s", *(FEMUR_CHANNEL.format(s=s) for s in SIDES)]:
@@ -118,11 +121,21 @@ def _read_run(run_dir: Path, protocol: str) -> tuple[dict, np.ndarray, dict[str,
     return summary, cols.pop("t_s"), cols
 
 
-def _plot(t: np.ndarray, ch: Mapping[str, np.ndarray], protocol: str) -> bytes:
+def _size(summary: Mapping[str, Any]) -> str:
+    """The size a run's occupant is assessed as: its summary's ``criteria.size`` (summaries written before sizes:
+    from its settings' occupant, kth.results.occupant_criteria.settings_size)."""
+    given = summary.get("criteria")
+    if isinstance(given, Mapping) and given.get("size") in occupant_criteria.SIZE_TITLES:
+        return str(given["size"])
+    settings = summary.get("settings")
+    return occupant_criteria.settings_size(settings if isinstance(settings, Mapping) else {})
+
+
+def _plot(t: np.ndarray, ch: Mapping[str, np.ndarray], protocol: str, size: str = "m50") -> bytes:
     """The femur page's figure (PNG bytes): the CFC 600 midshaft force of each leg against time, with the bands a
     peak falls in whatever its duration, and against the protocol's own variable (cumulative duration, or the IIHS
     impulse) with its limits, as pyisomme draws them (kth.results.plots)."""
-    limits = plots.femur_limits(protocol)
+    limits = plots.femur_limits(protocol, size)
     fig = Figure(figsize=(11.0, 3.8))
     ax, panel = fig.subplots(1, 2, sharey=True)
     forces = {f"femur {s} (CFC 600)": (t, np.asarray(ch[FEMUR_CHANNEL.format(s=s)])) for s in SIDES}
@@ -166,11 +179,17 @@ def write_report(run_dir: str | Path, protocol: str, out: str | Path) -> list[st
     title = prs.slides.add_slide(prs.slide_layouts[0])
     title.shapes.title.text = spec["title"]
     st = summary.get("settings", {})
+    size = _size(summary)
+    who = occupant_criteria.run_label(st)  # occupant, posture, bolster and feet, on both slides
     title.placeholders[1].text = (f"kth sled run {summary.get('run_id', '?')}: preset {st.get('preset')}, "
-                                  f"activation {st.get('activation')}, MuJoCo {st.get('mujoco')}")
+                                  f"activation {st.get('activation')}, MuJoCo {st.get('mujoco')}\n{who}\n"
+                                  f"limits of the {occupant_criteria.SIZE_TITLES[size]}")
     page = prs.slides.add_slide(prs.slide_layouts[5])
     page.shapes.title.text = f"{spec['title']}: results"
-    page.shapes.add_picture(io.BytesIO(_plot(t, ch, protocol)), Inches(0.5), Inches(1.3), width=Inches(9))
+    line = page.shapes.title.text_frame.add_paragraph()  # under the title, in small print
+    line.text = f"{who}; limits of the {occupant_criteria.SIZE_TITLES[size]}"
+    line.font.size = Pt(11)
+    page.shapes.add_picture(io.BytesIO(_plot(t, ch, protocol, size)), Inches(0.5), Inches(1.3), width=Inches(9))
     rows = {s: _rows(protocol, summary["injury"][s]) for s in SIDES}
     n = len(rows[SIDES[0]])
     table = page.shapes.add_table(n + 1, 3, Inches(0.5), Inches(5.5), Inches(9), Inches(0.3 * (n + 1))).table

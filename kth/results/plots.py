@@ -129,10 +129,11 @@ def _const(force_N: float) -> Boundary:
     return Boundary((0.0,), (float(force_N),))
 
 
-def femur_limits(protocol: str) -> FemurLimits:
-    """The femur limits of ``protocol`` from kth/data/criteria.toml (kth's values; sources there).
+def femur_limits(protocol: str, size: str = "m50") -> FemurLimits:
+    """The femur limits of ``protocol`` for an occupant assessed as ``size`` (kth.results.occupant_criteria) from
+    kth/data/criteria.toml (kth's values; sources there); the title names the size's dummy.
 
-    * fmvss208: Pass / Fail at the Hybrid III 50th male's 10 kN (kth.results.criteria.fmvss208_femur's default).
+    * fmvss208: Pass / Fail at the size's dummy's limit (the Hybrid III 50th male's 10 kN, the 5th female's 6.805 kN).
     * euro_ncap: Good up to the higher performance limit (3.8 kN), Poor beyond the lower performance limit curve
       (9.07 kN at 0 ms to 7.56 kN at >= 10 ms); the sliding scale between them (4 points at the higher limit to 0 at
       the lower, linear) split at 2/3 and 1/3 of the way into Adequate, Marginal and Weak [D: thirds of the scale;
@@ -142,31 +143,38 @@ def femur_limits(protocol: str) -> FemurLimits:
       boundary k is force_high up to impulse_limit, then force_low (kth.results.criteria.iihs_kth_rating).
 
     Raises:
-        ConfigError: Unknown protocol.
+        ConfigError: Unknown protocol, or one without limits for ``size`` (the message says why).
     """
+    from kth.results import occupant_criteria
+
     data = criteria.load_criteria_data()
+    if protocol not in PROTOCOLS:
+        raise ConfigError(f"protocol = {protocol!r} is not valid; valid: {', '.join(PROTOCOLS)}")
+    why = occupant_criteria.not_applicable(protocol, size)
+    if why is not None:
+        raise ConfigError(f"protocol = {protocol!r}: {why}")
+    who = f" ({occupant_criteria.SIZE_SHORT[size]})"
     if protocol == "fmvss208":
-        return FemurLimits(protocol, "FMVSS 208", "duration", _PASS_FAIL,
-                           (_const(data["fmvss208"]["hybrid3_50m_limit_N"]),))
+        dummy = occupant_criteria.fmvss208_dummy(size)
+        return FemurLimits(protocol, "FMVSS 208" + who, "duration", _PASS_FAIL,
+                           (_const(data["fmvss208"][f"{dummy}_limit_N"]),))
     if protocol == "euro_ncap":
         en = data["euro_ncap"]
         hi = float(en["higher_performance_limit_N"])
         d = tuple(float(x) for x in en["lower_limit_duration_s"])
         lo = [float(x) for x in en["lower_limit_force_N"]]
         thirds = tuple(Boundary(d, tuple(hi + k / 3.0 * (f - hi) for f in lo)) for k in (1, 2))
-        return FemurLimits(protocol, "Euro NCAP", "duration", _EURO_NCAP,
+        return FemurLimits(protocol, "Euro NCAP" + who, "duration", _EURO_NCAP,
                            (_const(hi), *thirds, Boundary(d, tuple(lo))))
     if protocol == "un_r94":
         r94 = data["un_r94"]
-        return FemurLimits(protocol, "UN R94", "duration", _PASS_FAIL,
+        return FemurLimits(protocol, "UN R94" + who, "duration", _PASS_FAIL,
                            (Boundary(tuple(float(x) for x in r94["limit_duration_s"]),
                                      tuple(float(x) for x in r94["limit_force_N"])),))
-    if protocol == "iihs":
-        ii = data["iihs_kth"]
-        return FemurLimits(protocol, "IIHS KTH", "impulse", _IIHS, tuple(
+    ii = data["iihs_kth"]  # protocol == "iihs"
+    return FemurLimits(protocol, "IIHS KTH" + who, "impulse", _IIHS, tuple(
             Boundary((0.0, float(i), float(i)), (float(fh), float(fh), float(fl)))
-            for fl, fh, i in zip(ii["force_low_N"], ii["force_high_N"], ii["impulse_limit_Ns"], strict=True)))
-    raise ConfigError(f"protocol = {protocol!r} is not valid; valid: {', '.join(PROTOCOLS)}")
+        for fl, fh, i in zip(ii["force_low_N"], ii["force_high_N"], ii["impulse_limit_Ns"], strict=True)))
 
 
 def protocol_axis_max(limits: FemurLimits) -> float:

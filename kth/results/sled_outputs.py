@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 from kth.body.anatomy import SIDES
 from kth.body.occupant import femur_section_scale
 from kth.body.skeleton import SECTIONS
-from kth.results import criteria, isomme, j211, jsonio, plots, run_folder
+from kth.results import criteria, isomme, j211, jsonio, occupant_criteria, plots, run_folder
 from kth.results.tables import write_csv
 from kth.scenarios.sled import DRIFT_WINDOW, PRELOAD_WINDOW, SledRun
 
@@ -20,6 +20,25 @@ from kth.scenarios.sled import DRIFT_WINDOW, PRELOAD_WINDOW, SledRun
 _SECTION_SITE: dict[str, Literal["midshaft", "neck"]] = {"neck": "neck", "mid": "midshaft"}
 #: Why a summary value can be NaN (written as null, kth.results.jsonio): the batched path records no restraint force.
 NULL_REASONS = {"momentum_check.relative_error_x": "the batched path does not record the restraint impulse"}
+#: The sign of every file of a sled run folder (summary.json ``sign_conventions``): channels.csv keeps its first line
+#: as the header its readers parse, so its columns' signs are stated here, by column pattern.
+SIGN_CONVENTIONS = {
+    "channels.csv": {
+        "femur_*_axial_*": "compression positive (N); SAE J211 has compression negative",
+        "femur_*_moment_*": "resultant bending moment magnitude hypot(Mx, My), >= 0 (N m)",
+        "femur_*_stress_Pa": "peak compressive normal stress, compression positive (Pa)",
+        "hip_*": "joint force magnitude, >= 0 (N)",
+        "bolster_*_N, pedal_N, footrest_N, *_crush_m, *_travel_m": "compression (crush, travel) positive",
+        "sled_accel_mps2": "the sled's acceleration along its travel, negative while the pulse slows it (SAE J211's "
+                           "sign: minus the pulse's deceleration)",
+        "sled_v_mps, sled_x_m, pelvis_*": "along the sled's travel (+x forward), ground frame",
+    },
+    "settings.pulse": "deceleration positive, m/s^2 (a J211-signed table is negated where it is read: "
+                      "--pulse csv:PATH:j211, isomme:DIR)",
+    "femur_axial_force.png, femur_stress.png": "compression positive (up)",
+    "isomme/": "SAE J211 (femur compression negative, sled acceleration negative while braking), stated in its .mme "
+               "and in each channel's 'Sign convention' line",
+}
 #: SAE J211-1: femur force and moment channels are CFC 600 (SAE J211-1 Appendix C) [C].
 FEMUR_CFC = 600
 #: Hip joint force: no J211 class of its own; filtered like the femur channels it continues [A].
@@ -147,32 +166,11 @@ def summarize(run: SledRun, ch: Mapping[str, np.ndarray]) -> dict:
     out["fracture_limit_Pa"] = limit
     out["first_fracture_s"] = fracture[0] if fracture else None
     out["first_fracture_site"] = fracture[1] if fracture else None
-    # Injury criteria on the femur's midshaft (the load-cell section, thesis Fig. 7.3), each side.
-    inj: dict[str, dict] = {}
-    for s in SIDES:
-        f = ch[f"femur_{s}_mid_axial_cfc600_N"][crash]
-        k = criteria.kuppa_2001(f)
-        fm = criteria.fmvss208_femur(f)
-        en = criteria.euro_ncap_femur(t[crash], f)
-        r94 = criteria.un_r94_femur(t[crash], f)
-        inj[s] = {
-            "peak_N": float(f.max()),
-            "kuppa2001_p_ais2plus": float(k.p_ais2), "kuppa2001_p_ais3plus": float(k.p_ais3),
-            "fmvss208_limit_N": float(fm.limit_N), "fmvss208_pass": bool(fm.passed),
-            "fmvss208_margin_N": float(fm.margin_N),
-            "euro_ncap_band": en.band,
-            "euro_ncap_above_lower_limit": bool(en.above_lower_limit),
-            "euro_ncap_duration_above_higher_s": float(en.duration_above_higher_s),
-            # The lower limit's cumulative-exceedance check at its governing level (force N, duration s).
-            "euro_ncap_lower_limit": {"worst_level_N": float(en.lower.worst_level_N),
-                                      "cumulative_duration_s": float(en.lower.duration_s),
-                                      "allowed_duration_s": float(en.lower.allowed_s)},
-            "un_r94_exceeded": bool(r94.exceeded),
-        }
-        iihs = criteria.iihs_kth(t[crash], f)
-        inj[s].update({"iihs_kth_rating": iihs.rating, "iihs_kth_impulse_Ns": float(iihs.impulse_Ns),
-                       "iihs_kth_window_s": [float(x) for x in iihs.window_s]})
-    out["injury"] = inj
+    # Injury criteria on the femur's midshaft (the load-cell section, thesis Fig. 7.3), each side, against the limits
+    # of the size the occupant is assessed as (null where a protocol has none for it: criteria.not_applicable says why).
+    out["criteria"] = occupant_criteria.assessment(run.config.model.occupant)
+    out["injury"] = {s: occupant_criteria.femur_injury(t[crash], ch[f"femur_{s}_mid_axial_cfc600_N"][crash],
+                                                       out["criteria"]["size"]) for s in SIDES}
     # Hip joint force (filtered_channels): peak of the CFC 600 magnitude over the crash, each side, and the hip
     # fracture risk of that peak for this subject's stature and posture (criteria.hip_fracture_risk).
     subject = criteria.hip_risk_inputs(run.config)
@@ -187,6 +185,7 @@ def summarize(run: SledRun, ch: Mapping[str, np.ndarray]) -> dict:
            + run.momentum["gravity_impulse"][-1] - run.momentum["gravity_impulse"][0])
     out["momentum_check"] = {"delta_p_Ns": dp.tolist(), "impulse_Ns": imp.tolist(),
                              "relative_error_x": float(abs(dp[0] - imp[0]) / max(abs(dp[0]), 1e-9))}
+    out["sign_conventions"] = SIGN_CONVENTIONS
     return out
 
 
@@ -214,9 +213,10 @@ def shape_measures(t: np.ndarray, forces: Mapping[str, np.ndarray],
 
 
 def plot_axial(path: Path, runs: Mapping[str, tuple[np.ndarray, Mapping[str, np.ndarray]]], *, side: str = "l",
-               title: str = "", protocol: str | None = "euro_ncap") -> Figure:
+               title: str = "", protocol: str | None = "euro_ncap", size: str = "m50") -> Figure:
     """Femoral axial force (midshaft and neck, CFC 600) vs time for one or more runs (thesis Figs. 7.10/7.14), with
-    ``protocol``'s femur limits drawn as pyisomme draws them (kth.results.plots.femur_limits; None: no limits).
+    ``protocol``'s femur limits for the occupant ``size`` drawn as pyisomme draws them (kth.results.plots.femur_limits;
+    None: no limits); the title is also the PNG's ``Title``.
 
     The limits apply at the load-cell section, the midshaft: its panel gets the bands a peak force falls in whatever
     its duration (plots.draw_time_bands), and a third panel shows each run's midshaft force against its cumulative
@@ -228,9 +228,9 @@ def plot_axial(path: Path, runs: Mapping[str, tuple[np.ndarray, Mapping[str, np.
         The figure, also saved to ``path``.
 
     Raises:
-        ConfigError: Unknown ``protocol``.
+        ConfigError: Unknown ``protocol``, or one without limits for ``size``.
     """
-    limits = None if protocol is None else plots.femur_limits(protocol)
+    limits = None if protocol is None else plots.femur_limits(protocol, size)
     fig = Figure(figsize=(15.5, 4.6) if limits else (11, 4.2))
     axes = list(fig.subplots(1, 3 if limits else 2, sharey=True))
     key = f"femur_{side}_{{c}}_axial_cfc600_N"
@@ -256,9 +256,9 @@ def plot_axial(path: Path, runs: Mapping[str, tuple[np.ndarray, Mapping[str, np.
         draw_protocol_panel(axes[2], limits, {name: (t, np.asarray(ch[key.format(c="mid")]))
                                               for name, (t, ch) in runs.items()}, colors, ylim)
     if title:
-        fig.suptitle(title)
+        fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, metadata={"Title": title} if title else None)
     return fig
 
 
@@ -305,13 +305,14 @@ def plot_stress(path: Path, t: np.ndarray, ch: Mapping[str, np.ndarray], title: 
     ax.set_ylabel("peak compressive stress [MPa]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title(title or "femur section stress, F/A + M c / I")
+    ax.set_title(title or "femur section stress, F/A + M c / I", fontsize=9 if title else None)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, metadata={"Title": title} if title else None)
 
 
 #: ISO/TS 13499 channels of the export: (raw channel key with {s} for the side, its CFC 600 key or None, main
-#: location, fine location 2, fine location 3, dimension, direction, unit, sign, description). Codes from the
+#: location, fine location 2, fine location 3, dimension, direction, unit, sign, description); fine location 3
+#: ``HUMAN_50TH_MALE`` stands for the occupant's own human-model code (isomme_channels' ``dummy``). Codes from the
 #: ISO-MME code list as pyisomme ships it (pyisomme/channel_codes.xml, ISO/TS 13499 RED B 1.6.2) [C]; the choices
 #: marked [A] are ours:
 #: * FEMR..00: the femur load-cell section (midshaft), where pyisomme's protocol criteria look (?{p}FEMRLE00??FOZB) [C].
@@ -337,9 +338,11 @@ _ISO_CHANNELS: tuple[tuple[str, str | None, str, str, str, str, str, str, isomme
 )
 
 
-def isomme_channels(t: np.ndarray, ch: Mapping[str, np.ndarray]) -> list[isomme.Channel]:
+def isomme_channels(t: np.ndarray, ch: Mapping[str, np.ndarray],
+                    dummy: str = isomme.HUMAN_50TH_MALE) -> list[isomme.Channel]:
     """The channels of a run's ISO-MME export, from its times ``t`` [s] and channels (``filtered_channels``): raw
-    (filter class 0) and, where kth filters them, CFC 600 (B)."""
+    (filter class 0) and, where kth filters them, CFC 600 (B); the occupant's channels coded with its human-model
+    code ``dummy`` (kth.results.occupant_criteria.iso_dummy_code: VF, VH, VM)."""
     dt = float(np.median(np.diff(t)))
     t0 = float(t[0])
     loc = {"l": "LE", "r": "RI"}
@@ -350,7 +353,8 @@ def isomme_channels(t: np.ndarray, ch: Mapping[str, np.ndarray]) -> list[isomme.
                 if k is None:
                     continue
                 code = isomme.channel_code(main_location=main, fine_location_1=loc[s], fine_location_2=fl2,
-                                           fine_location_3=fl3, physical_dimension=dim, direction=direction,
+                                           fine_location_3=dummy if fl3 == isomme.HUMAN_50TH_MALE else fl3,
+                                           physical_dimension=dim, direction=direction,
                                            filter_class=fcode)
                 chans.append(isomme.Channel(name=name.format(s=s) + (" CFC600" if fcode == "B" else ""), unit=unit,
                                             sign=sign, iso_code=code, values=np.asarray(ch[k]), dt=dt, t0=t0))
@@ -363,13 +367,16 @@ def isomme_channels(t: np.ndarray, ch: Mapping[str, np.ndarray]) -> list[isomme.
 
 
 def write_isomme_folder(directory: Path, t: np.ndarray, ch: Mapping[str, np.ndarray], test_name: str,
-                        run_id: str | None = None) -> None:
-    """ISO/TS 13499 export of the femur, hip, knee-bolster and sled channels (J211 signs: compression negative); the
-    test header names the run (``kth run id``) where ``run_id`` is given."""
-    header: dict[str, object] = {"Title": f"kth sled {test_name}", "Comments": "MuJoCo KTH model (kth)"}
+                        run_id: str | None = None, size: str = "m50") -> None:
+    """ISO/TS 13499 export of the femur, hip, knee-bolster and sled channels (J211 signs: compression negative), the
+    occupant's coded as the size it is assessed as (``size``, kth.results.occupant_criteria); the test header names
+    the run (``kth run id``) where ``run_id`` is given, and the size."""
+    header: dict[str, object] = {"Title": f"kth sled {test_name}", "Comments": "MuJoCo KTH model (kth)",
+                                 "kth occupant size": f"{size} ({occupant_criteria.SIZE_TITLES[size]})"}
     if run_id is not None:
         header["kth run id"] = run_id
-    isomme.write_isomme(directory, test_name, isomme_channels(t, ch), header)
+    isomme.write_isomme(directory, test_name,
+                        isomme_channels(t, ch, occupant_criteria.iso_dummy_code(size)), header)
 
 
 def write_run(out: Path, run: SledRun, *, test_name: str = "KTH0001", frames: bool = False) -> dict:
@@ -385,11 +392,15 @@ def write_run(out: Path, run: SledRun, *, test_name: str = "KTH0001", frames: bo
         cols.update({k: v for k, v in ch.items() if k.endswith("_stress_Pa")})
         write_csv(d / "channels.csv", cols)
         (d / "summary.json").write_text(jsonio.dumps(summary, reasons=NULL_REASONS))
-        label = summary["settings"]["activation"]
-        plot_axial(d / "femur_axial_force.png", {label: (run.t, ch)},
-                   title=f"{summary['settings']['preset']}, activation {label}")
-        plot_stress(d / "femur_stress.png", run.t, ch)
-        write_isomme_folder(d / "isomme", run.t, ch, test_name, summary["run_id"])
+        settings, size = summary["settings"], summary["criteria"]["size"]
+        label = settings["activation"]
+        who = occupant_criteria.run_label(settings)  # the titles name occupant, posture, bolster and feet
+        # Euro NCAP's bands as before where they apply, else the FMVSS 208 limit of the size, else none.
+        shown = next((p for p in ("euro_ncap", "fmvss208") if occupant_criteria.not_applicable(p, size) is None), None)
+        plot_axial(d / "femur_axial_force.png", {label: (run.t, ch)}, protocol=shown, size=size,
+                   title=f"{settings['preset']}, activation {label}\n{who}")
+        plot_stress(d / "femur_stress.png", run.t, ch, title=f"femur section stress, F/A + M c / I\n{who}")
+        write_isomme_folder(d / "isomme", run.t, ch, test_name, summary["run_id"], size)
         if frames:
             from kth.playback.frames import FRAMES_FILE, save_frames
 

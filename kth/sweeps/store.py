@@ -173,19 +173,24 @@ class _Store:
             row["channels_sha256"] = hashlib.sha256(result["channels"]).hexdigest()
             _atomic_write(self.out / CHANNELS_DIR / f"{cid}.npz", result["channels"])
             if self.isomme:
-                self._write_isomme(cid, result["channels"])
+                self._write_isomme(cid, result["channels"], row)
         if result["dump"] is not None:
             _atomic_write(self.out / FAILED_DIR / f"{cid}.json", jsonio.dumps(result["dump"], indent=1).encode())
         self.rows.append(row)
         if len(self.rows) >= self.batch_size or time.monotonic() - self.t_flush >= self.flush_s:
             self.flush()
 
-    def _write_isomme(self, cid: str, channels: bytes) -> None:
-        """The case's ISO-MME test from its channel file's arrays (written whole, then moved into place)."""
+    def _write_isomme(self, cid: str, channels: bytes, row: Mapping) -> None:
+        """The case's ISO-MME test from its channel file's arrays (written whole, then moved into place), coded for
+        the size its occupant is assessed as (its row's occupant, else the size nearest its stature)."""
         import io
         import shutil
 
+        from kth.body.occupant import OCCUPANTS
+        from kth.results.occupant_criteria import nearest_size
         from kth.results.sled_outputs import write_isomme_folder
+
+        size = row["occupant"] if row.get("occupant") in OCCUPANTS else nearest_size(float(row["stature_m"]))
 
         with np.load(io.BytesIO(channels)) as z:
             ch = {k: z[k] for k in z.files}
@@ -193,7 +198,7 @@ class _Store:
         final = self.out / ISOMME_DIR / cid
         tmp = final.with_name(f".tmp-{os.getpid()}-{cid}")
         shutil.rmtree(tmp, ignore_errors=True)
-        write_isomme_folder(tmp, t, ch, cid)
+        write_isomme_folder(tmp, t, ch, cid, size=size)
         shutil.rmtree(final, ignore_errors=True)
         os.replace(tmp, final)
 

@@ -93,10 +93,12 @@ def _summary_row(summary: dict) -> dict:
     r["kuppa_ais2"] = max(r["kuppa_ais2_r"], r["kuppa_ais2_l"])
     r["kuppa_ais3"] = max(r["kuppa_ais3_r"], r["kuppa_ais3_l"])
     order = ("higher", "medium", "lower", "poor")
-    bands = [r[f"euro_ncap_band_{s}"] for s in SIDES]
-    r["euro_ncap_band"] = max(bands, key=lambda b: order.index(b) if b in order else len(order))
+    bands = [r[f"euro_ncap_band_{s}"] for s in SIDES]  # None: no limits for the occupant's size (both sides)
+    r["euro_ncap_band"] = None if None in bands else max(
+        bands, key=lambda b: order.index(b) if b in order else len(order))
     kth_order = ("good", "acceptable", "marginal", "poor")
-    r["iihs_kth"] = max((r[f"iihs_kth_{s}"] for s in SIDES), key=kth_order.index)  # the worse limb (IIHS)
+    ratings = [r[f"iihs_kth_{s}"] for s in SIDES]
+    r["iihs_kth"] = None if None in ratings else max(ratings, key=kth_order.index)  # the worse limb (IIHS)
     r["hip_peak_N"] = max(r[f"hip_peak_{s}_N"] for s in SIDES)
     r["hip_fracture_risk"] = max(r[f"hip_fracture_risk_{s}"] for s in SIDES)
     r["first_fracture_s"] = summary["first_fracture_s"]
