@@ -10,6 +10,7 @@ from kth.results import compare
 from kth.scenarios.sled import SledConfig
 
 
+@pytest.mark.slow
 def test_comparison_writes_runs_table_and_plot(tmp_path):
     configs = [SledConfig(activation=a, model=ModelOptions(shells="none"), settle=0.03, duration=0.02)
                for a in ("passive", "set1")]

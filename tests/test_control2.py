@@ -34,6 +34,7 @@ def test_straight_extensor_is_the_thesis_line_and_has_no_active_force():
     assert np.max(r.force) == 0.0  # 8% of L_o: the force-length curve is zero
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("variant", c2.VARIANTS)
 def test_flexion_rises_monotonically(runs, variant):
     r = runs["flexion"][variant]

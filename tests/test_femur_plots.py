@@ -58,6 +58,7 @@ def test_other_protocols_limits_come_from_criteria_toml():
         plots.femur_limits("ncap")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("protocol", plots.PROTOCOLS)
 def test_plot_axial_draws_the_protocols_bands(tmp_path, protocol):
     runs = {"a": _run(7000.0), "b": _run(8600.0)}

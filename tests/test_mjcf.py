@@ -70,6 +70,7 @@ def test_committed_mjcf_is_not_stale():
     assert stale == [], f"mjcf/ is stale ({stale}): regenerate with `kth mjcf`"
 
 
+@pytest.mark.slow
 def test_stale_files_sees_a_changed_mesh_and_an_orphan(tmp_path):
     mjcf_export.write_mjcf(tmp_path)
     mesh = tmp_path / mjcf_export.MESH_DIR / "pelvis_bone.obj"

@@ -58,6 +58,7 @@ def test_total_mass_is_the_skeleton_reference_with_or_without_shells(full):
     assert segs["femur_r"] == pytest.approx(9.3014 - THESIS_THIGH_MUSCLE_MASS_KG, rel=1e-3)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shells", ["flex", "none"])
 def test_one_second_under_gravity_with_random_activations(shells):
     k = km.build(km.ModelOptions(shells=shells, free_pelvis=False))

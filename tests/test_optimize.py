@@ -50,6 +50,7 @@ def test_cli_refuses_a_bad_spec_before_writing(tmp_path, capsys):
     assert "optimize.batch" in capsys.readouterr().err and not out.exists()
 
 
+@pytest.mark.slow
 def test_a_search_runs_and_resumes_without_repeating(tmp_path, monkeypatch):
     spec = optimize.load_spec(_spec(tmp_path, TINY))
     out = tmp_path / "run"
@@ -83,6 +84,7 @@ def test_a_search_runs_and_resumes_without_repeating(tmp_path, monkeypatch):
     assert "| set1 | reference |" in (out / "report.md").read_text()
 
 
+@pytest.mark.slow
 def test_the_ray_backend_gives_the_serial_search(tmp_path):
     """The same search on Ray tasks: the same evaluations (ids and values) and the same optimum as in this process."""
     ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'kth[ray]')")

@@ -95,6 +95,7 @@ def _history(out: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
+@pytest.mark.slow
 def test_the_history_is_causal_and_monotone(reference):
     """Each generation's best feasible so far is the best of that generation and the earlier ones, never a later
     one's; the last partial batch counts its own evaluations."""
@@ -127,6 +128,7 @@ def test_a_search_killed_after_a_generation_resumes_to_the_same_files(copy, refe
     _same_files(copy, reference)
 
 
+@pytest.mark.slow
 def test_a_process_pool_writes_the_serial_search_files(reference, tmp_path):
     """Two workers store a batch's evaluations in the order they finish; the files are still the serial search's."""
     out = tmp_path / "pool"
@@ -195,6 +197,7 @@ def test_a_part_damaged_twice_leaves_both_in_quarantine(copy, reference, capsys)
     _same_files(copy, reference)
 
 
+@pytest.mark.slow
 def test_a_foreign_part_is_quarantined(copy, reference, tmp_path, capsys):
     """A part another search wrote (the same sled, another objective: the same evaluation id, another objective's
     value) is not this search's evaluation."""
@@ -266,6 +269,7 @@ def test_a_second_search_into_the_same_folder_is_refused(tmp_path, capsys):
 
 # ------------------------------------------------------------------------------------------ a last partial batch
 
+@pytest.mark.slow
 def test_evaluations_not_a_multiple_of_the_batch_run_exactly(tmp_path, capsys):
     """evaluations = 5, batch = 4: five candidates (the second batch's first one; it is never told to CMA-ES, so it
     is the same candidate whatever stopped the search), and the progress never counts past 5."""

@@ -227,6 +227,7 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["sled", "impact"])
 def test_a_kill_just_after_summary_json_leaves_no_finished_folder(kind, tmp_path, capsys):
     out = tmp_path / "run"
@@ -289,6 +290,7 @@ def test_random_kills_never_leave_a_folder_that_looks_finished(kind, tmp_path):
     assert any(rc != 0 for rc, _ in outcomes)  # some runs were killed
 
 
+@pytest.mark.slow
 def test_compare_writes_its_folder_whole_with_a_sled_run_folder_per_set(finished, tmp_path, capsys):
     out = tmp_path / "cmp"
     assert main(["compare", *TINY, "--sets", "passive,set1", "--out", str(out)]) == 0

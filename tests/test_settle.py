@@ -89,6 +89,7 @@ def _summary(run) -> dict:
     return sled_outputs.summarize(run, sled_outputs.filtered_channels(run))
 
 
+@pytest.mark.slow
 def test_coarse_settle_stays_inside_one_cases_reproducibility(coarse_vs_fine):
     fine, coarse = _summary(coarse_vs_fine[None][0]), _summary(coarse_vs_fine[4e-4][0])
     assert fine["preload_N"]["l"] > 1000.0  # set 3 braces (thesis Table 7.1: ~300 N per muscle)
@@ -179,6 +180,7 @@ def hamstring_runs():
     return out
 
 
+@pytest.mark.slow
 def test_settle_max_runs_until_the_occupant_is_static(hamstring_runs):
     ext, long = (_summary(hamstring_runs[k][0]) for k in ("max", "long"))
     run = hamstring_runs["max"][0]
@@ -215,6 +217,7 @@ def test_batched_settle_max_in_a_batch_extends_only_the_moving_cases(hamstring_r
         np.testing.assert_array_equal(r.channels["femur_r_mid_axial_N"], single.channels["femur_r_mid_axial_N"])
 
 
+@pytest.mark.slow
 def test_settle_max_leaves_a_static_case_unchanged():
     for st in (None, 4e-4):
         plain = sled.SledConfig(activation="set1", settle_timestep=st, **HALF)

@@ -103,6 +103,7 @@ def test_set1_preload_is_static_and_differs_from_passive():
     assert abs(out["set1"] - out["passive"]) > 1100.0  # measured 1366 N
 
 
+@pytest.mark.slow
 def test_nb0221_passive_peak_in_band_and_timestep_converged():
     """Passive NB0221 (rigid mass modes): peak CFC 600 midshaft force in 6-10 kN; halving dt changes it < 0.3 %."""
     peaks = {}
@@ -116,6 +117,7 @@ def test_nb0221_passive_peak_in_band_and_timestep_converged():
     assert math.isclose(peaks[1e-4], peaks[5e-5], rel_tol=0.003)  # measured 0.003 % (7481.4 / 7481.2 N)
 
 
+@pytest.mark.slow
 def test_nb0221_full_model_with_shells_runs_to_the_end_in_band():
     """The full 2-leg model with flex shells runs the pulse to its end (>= 150 ms), finite and warning-free."""
     run = sled.run(sled.build(sled.SledConfig()))

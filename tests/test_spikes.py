@@ -33,6 +33,7 @@ def test_spike_deviation_finds_a_one_step_spike():
     assert np.delete(d, 120)[3:-3].max() <= 25.0 + 1e-9  # its neighbours are off by at most one ramp step
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("activation", ["passive", "set1"])
 def test_nb0221_raw_section_and_hip_forces_have_no_spikes(activation):
     """NB0221, the preset's model (flex shells): no raw femur-section or hip sample lies more than 1 kN off its

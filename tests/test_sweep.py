@@ -168,6 +168,7 @@ def test_a_diverging_case_is_recorded_as_failed_with_a_state_dump(tmp_path, monk
     assert sweeps.read_results(tmp_path).num_rows == 1  # deduplicated on read
 
 
+@pytest.mark.slow
 def test_sigkill_and_resume_loses_and_duplicates_nothing(tmp_path):
     """Start ``kth sweep`` as a subprocess, SIGKILL it after some cases, run it again: every case once."""
     f = tmp_path / "s.toml"
@@ -230,6 +231,7 @@ def test_package_names_resolve_and_worker_functions_pickle_by_module_path():
 
 # --- Ray --------------------------------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_ray_backend_gives_the_local_results(tmp_path):
     """The same cases on a local Ray instance and on the local process pool: identical rows and channels."""
     ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'kth[ray]')")

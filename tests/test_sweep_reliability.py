@@ -110,6 +110,7 @@ def test_a_truncated_channel_file_is_quarantined_and_its_case_rerun(reference, t
     sweeps.load_channels(out, victim.stem)  # whole again
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("damage", ["truncate", "garble"])
 def test_a_damaged_results_part_is_quarantined_and_its_cases_rerun(reference, tmp_path, capsys, damage):
     out = _copy(reference, tmp_path / "out")
@@ -198,6 +199,7 @@ def test_random_sigkills_in_a_row_lose_and_duplicate_nothing(tmp_path):
 
 # ----------------------------------------------------------------------------------------------- long and partial
 
+@pytest.mark.slow
 def test_a_huge_grid_needs_yes_and_says_how_long(tmp_path, capsys):
     big = TINY + '\n[activation]\nsubsets = ["recfem", "vaslat", "vasmed", "vasint", "bflh", "pect", "semiten", ' \
                  '"semimem", "sart", "grac", "addlong", "addbrev", "addmag"]\nlevels = [0.25, 0.5, 0.75]\n'

@@ -93,6 +93,7 @@ def pairs():
     return out
 
 
+@pytest.mark.slow
 def test_half_model_channels_mirror(pairs):
     full, half = pairs["set1"]
     assert full["run"].channels.keys() == half["run"].channels.keys()

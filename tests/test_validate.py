@@ -145,6 +145,7 @@ def test_moment_arm_equals_tendon_jacobian_at_the_knee(gm):
         assert jac == pytest.approx(fd[(name, "knee_angle")], abs=3e-10)  # measured worst 1.2e-10 m (FD truncation)
 
 
+@pytest.mark.slow
 def test_run_writes_outputs(tmp_path, gm, published):
     with capture_figures() as figs:
         summary = validation.run(tmp_path, ("rajagopal2016",))
