@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import json
 
+import numpy as np
 import pytest
 from PIL import Image
 from test_lab_report import _texts
@@ -142,3 +143,20 @@ def test_slides_name_the_occupant_or_refuse_a_protocol_without_its_limits(folder
         assert "toe pan" in texts
     else:
         assert "none for the Hybrid III 95th percentile male" in capsys.readouterr().err
+
+
+def test_the_recording_draws_the_size_s_limits(tmp_path):
+    pytest.importorskip("rerun")
+    from test_playback import column, read_rrd
+
+    from kth import playback
+    from kth.body.model import ModelOptions
+
+    cfg = SledConfig(duration=0.02, settle=0.01, model=ModelOptions(shells="none", occupant=occupant("f05")))
+    sm = sled.build(cfg)
+    run = sled.run(sm, record_frames=5)
+    playback.write_sled_recording(tmp_path / "f05.rrd", sm, run, fps=None)
+    ents = read_rrd(tmp_path / "f05.rrd")
+    _, lim = column(ents["/plots/femur_l/fmvss208_limit"], "Scalars:scalars")
+    assert [float(x) for x in np.array(lim).ravel()] == [6805.0, 6805.0]
+    assert "/plots/femur_l/euro_ncap_limit" not in ents  # no Euro NCAP limit for the 5th female in kth

@@ -19,7 +19,6 @@ from kth.playback.scene import (
     BaseScene,
     _bone_meshes,
     _force_color,
-    _limits,
     _row_of,
     compute_scene,
     frame_indices,
@@ -83,7 +82,8 @@ def write_sled_recording(path: str | Path, sm: SledModel, run: SledRun, *, fps: 
     - ``world/sled/sections/femur_<s>_<neck|mid>``: Arrows3D at the cut, CFC 600 axial force along the femur
       (compression: on the distal piece, pointing distally), green/orange/red by the 3.8 / 10 kN limits.
     - ``plots/femur_<s>/<neck|mid>_<raw|cfc600>``, ``plots/femur_<s>/fmvss208_limit``, ``.../euro_ncap_limit``
-      [N]; ``plots/hip/<s>``, ``plots/bolster/<s>`` [N]; ``plots/sled/deceleration_mps2``, ``plots/sled/velocity_mps``;
+      [N] (the limits of the occupant's size, each where kth holds one for it); ``plots/hip/<s>``,
+      ``plots/bolster/<s>`` [N]; ``plots/sled/deceleration_mps2``, ``plots/sled/velocity_mps``;
       ``plots/muscles/<muscle>_<s>`` [N]: every channel sample.
 
     All temporal data goes in with ``send_columns`` on the ``sim_time`` duration timeline (pulse clock [s]).
@@ -233,12 +233,14 @@ def _log_series(rec, run: SledRun, ch: Mapping[str, np.ndarray]) -> None:
     """Every channel sample of the plotted channels, and the criteria lines."""
     import rerun as rr
 
+    from kth.results import occupant_criteria
     from kth.results.sled_outputs import SECTIONS
 
     t = np.asarray(run.t, dtype=float)
     times = [rr.TimeColumn(TIMELINE, duration=t)]
     ends = [rr.TimeColumn(TIMELINE, duration=np.array([t[0], t[-1]]))]
-    hi, fm = _limits()
+    lines = occupant_criteria.femur_limit_lines(occupant_criteria.criteria_size(run.config.model.occupant))
+    limit_colors = {"fmvss208": (230, 0, 0), "euro_ncap": (255, 150, 0)}
     palette = {"neck_raw": (150, 190, 240), "neck_cfc600": (20, 90, 200), "mid_raw": (240, 180, 150),
                "mid_cfc600": (210, 70, 20)}
 
@@ -250,8 +252,8 @@ def _log_series(rec, run: SledRun, ch: Mapping[str, np.ndarray]) -> None:
             series(f"plots/femur_{s}/{c}_raw", ch[f"femur_{s}_{c}_axial_N"], f"{c} raw", palette[f"{c}_raw"], 1.0)
             series(f"plots/femur_{s}/{c}_cfc600", ch[f"femur_{s}_{c}_axial_cfc600_N"], f"{c} CFC 600",
                    palette[f"{c}_cfc600"], 2.0)
-        series(f"plots/femur_{s}/fmvss208_limit", [fm, fm], "FMVSS 208 10 kN", (230, 0, 0), 1.0, ends)
-        series(f"plots/femur_{s}/euro_ncap_limit", [hi, hi], "Euro NCAP 3.8 kN", (255, 150, 0), 1.0, ends)
+        for key, name, level in lines:  # the occupant's size's limits (kth.results.occupant_criteria)
+            series(f"plots/femur_{s}/{key}_limit", [level, level], name, limit_colors[key], 1.0, ends)
         if f"hip_{s}_N" in ch:
             series(f"plots/hip/{s}", ch[f"hip_{s}_N"], f"hip_{s}", (20, 120, 200) if s == "l" else (200, 60, 20))
         if f"bolster_{s}_N" in ch:

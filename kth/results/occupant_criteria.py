@@ -114,6 +114,21 @@ def femur_injury(t: np.ndarray, force_N: np.ndarray, size: str) -> dict[str, Any
     return out
 
 
+def femur_limit_lines(size: str) -> list[tuple[str, str, float]]:
+    """The constant femur limits a force-time plot draws for ``size`` as (protocol, label, force N): FMVSS 208's
+    limit of the size's dummy and Euro NCAP's higher performance limit, each where kth holds it for the size."""
+    data = criteria.load_criteria_data()
+    out = []
+    dummy = fmvss208_dummy(size)
+    if dummy is not None:
+        f = float(data["fmvss208"][f"{dummy}_limit_N"])
+        out.append(("fmvss208", f"FMVSS 208 {f / 1e3:g} kN ({SIZE_SHORT[size]})", f))
+    if not_applicable("euro_ncap", size) is None:
+        f = float(data["euro_ncap"]["higher_performance_limit_N"])
+        out.append(("euro_ncap", f"Euro NCAP {f / 1e3:g} kN", f))
+    return out
+
+
 def run_label(settings: Mapping[str, Any]) -> str:
     """The occupant, posture, bolster and feet of a run's summary ``settings``, one line for plot titles and slides:
     ``occupant f05 (Hybrid III 5th percentile female size, 1.50 m, 49.0 kg); hip 90 deg, adduction 0 deg, knee 90
