@@ -9,7 +9,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from kth.results import jsonio, run_folder, sled_outputs, tables
+from kth.results import jsonio, occupant_criteria, run_folder, sled_outputs, tables
 from kth.scenarios import sled
 from kth.scenarios.sled.foam import load_foam_data
 
@@ -47,8 +47,11 @@ def _run_comparison(configs: Sequence[sled.SledConfig], out: Path,
         ch = sled_outputs.filtered_channels(run)
         curves[name] = (run.t, ch)
         summaries.append(summary)
-    sled_outputs.plot_axial(out / "comparison_femur_l_axial.png", curves, side="l",
-                            title="NB0221: left femur axial force, passive vs active sets (thesis Fig. 7.14)")
+    size = summaries[0]["criteria"]["size"]  # one occupant, posture, bolster and feet for every set
+    sled_outputs.plot_axial(out / "comparison_femur_l_axial.png", curves, side="l", size=size,
+                            protocol=occupant_criteria.plotted_protocol(size),
+                            title="NB0221: left femur axial force, passive vs active sets (thesis Fig. 7.14)\n"
+                                  + occupant_criteria.run_label(summaries[0]["settings"]))
     rows: dict[str, list[Any]] = {"activation": [], "preload_l_N": [], "preload_r_N": [], "preload_neck_l_N": [],
                                   "peak_l_mid_N": [], "peak_r_mid_N": [],
                                   "time_of_peak_l_s": [], "first_fracture_s": [], "first_fracture_site": [],
@@ -92,7 +95,7 @@ def _run_comparison(configs: Sequence[sled.SledConfig], out: Path,
                      f"{shape['loading_rate_N_per_ms']:.0f} ({1e3 * shape['rise_time_10_90_s']:.1f}) | "
                      f"{shape['impulse_Ns']:.0f} | {hip['l']['peak_cfc600_N']:.0f} / {hip['r']['peak_cfc600_N']:.0f} | "
                      f"{100 * hip['l']['hip_fracture_risk']:.0f} / {100 * hip['r']['hip_fracture_risk']:.0f} | "
-                     f"{inj['l']['iihs_kth_rating']} / {inj['r']['iihs_kth_rating']} |")
+                     f"{inj['l']['iihs_kth_rating'] or 'n/a'} / {inj['r']['iihs_kth_rating'] or 'n/a'} |")  # n/a: size
     thesis = thesis_numbers()
     lines.append(f"| thesis (7.3-7.4) | - | ~+{thesis['active_preload_excess_N']:.0f} (sets 1, 2) | - | "
                  f"target {thesis['target_peak_N']:.0f} (NB0221) | - | "

@@ -114,6 +114,12 @@ def femur_injury(t: np.ndarray, force_N: np.ndarray, size: str) -> dict[str, Any
     return out
 
 
+def plotted_protocol(size: str) -> str | None:
+    """The protocol whose limits a run's femur-force plot draws for ``size``: Euro NCAP's bands where kth holds them,
+    else FMVSS 208's limit, else none."""
+    return next((p for p in ("euro_ncap", "fmvss208") if not_applicable(p, size) is None), None)
+
+
 def femur_limit_lines(size: str) -> list[tuple[str, str, float]]:
     """The constant femur limits a force-time plot draws for ``size`` as (protocol, label, force N): FMVSS 208's
     limit of the size's dummy and Euro NCAP's higher performance limit, each where kth holds it for the size."""

@@ -395,9 +395,8 @@ def write_run(out: Path, run: SledRun, *, test_name: str = "KTH0001", frames: bo
         settings, size = summary["settings"], summary["criteria"]["size"]
         label = settings["activation"]
         who = occupant_criteria.run_label(settings)  # the titles name occupant, posture, bolster and feet
-        # Euro NCAP's bands as before where they apply, else the FMVSS 208 limit of the size, else none.
-        shown = next((p for p in ("euro_ncap", "fmvss208") if occupant_criteria.not_applicable(p, size) is None), None)
-        plot_axial(d / "femur_axial_force.png", {label: (run.t, ch)}, protocol=shown, size=size,
+        plot_axial(d / "femur_axial_force.png", {label: (run.t, ch)}, protocol=occupant_criteria.plotted_protocol(size),
+                   size=size,
                    title=f"{settings['preset']}, activation {label}\n{who}")
         plot_stress(d / "femur_stress.png", run.t, ch, title=f"femur section stress, F/A + M c / I\n{who}")
         write_isomme_folder(d / "isomme", run.t, ch, test_name, summary["run_id"], size)
