@@ -160,3 +160,13 @@ def test_the_recording_draws_the_size_s_limits(tmp_path):
     _, lim = column(ents["/plots/femur_l/fmvss208_limit"], "Scalars:scalars")
     assert [float(x) for x in np.array(lim).ravel()] == [6805.0, 6805.0]
     assert "/plots/femur_l/euro_ncap_limit" not in ents  # no Euro NCAP limit for the 5th female in kth
+
+
+def test_section_arrows_are_coloured_by_the_size_s_limits():
+    from kth.playback.scene import _force_color
+
+    f = np.array([3000.0, 5000.0, 7000.0, 11000.0])
+    green, orange, red, grey = [40, 180, 60], [255, 150, 0], [230, 0, 0], [130, 130, 130]
+    assert _force_color(f, "m50").tolist() == [green, orange, orange, red]  # 3.8 kN, 10 kN
+    assert _force_color(f, "f05").tolist() == [green, green, red, red]  # 6.805 kN
+    assert _force_color(f, "m95").tolist() == [grey] * 4  # no limit held for the 95th male

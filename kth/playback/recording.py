@@ -25,6 +25,7 @@ from kth.playback.scene import (
     mesh_scale,
     muscle_colors,
 )
+from kth.results import occupant_criteria
 from kth.scenarios.sled import SledModel, SledRun
 
 if TYPE_CHECKING:
@@ -169,6 +170,7 @@ def write_sled_recording(path: str | Path, sm: SledModel, run: SledRun, *, fps: 
     # Femur section forces at the cuts (CFC 600 axial force).
     ch = filtered_channels(run)
     rows = _row_of(run, sc.t)
+    size = occupant_criteria.criteria_size(run.config.model.occupant)  # whose limits colour the arrows
     for key in sc.section_pos:
         s_c = key[: -len("_cut")]
         f = np.asarray(ch[f"{s_c}_axial_cfc600_N"])[rows]
@@ -177,7 +179,7 @@ def write_sled_recording(path: str | Path, sm: SledModel, run: SledRun, *, fps: 
         rec.send_columns(ent, indexes=times, columns=rr.Arrows3D.columns(
             origins=sc.section_pos[key].astype(np.float32),
             vectors=(sc.section_axis[key] * (f * ARROW_M_PER_N)[:, None]).astype(np.float32),
-            colors=_force_color(f), labels=[f"{s_c} {v / 1e3:.2f} kN" for v in f]))
+            colors=_force_color(f, size), labels=[f"{s_c} {v / 1e3:.2f} kN" for v in f]))
     _log_series(rec, run, ch)
     rec.flush()
     rec.disconnect()
@@ -233,7 +235,6 @@ def _log_series(rec, run: SledRun, ch: Mapping[str, np.ndarray]) -> None:
     """Every channel sample of the plotted channels, and the criteria lines."""
     import rerun as rr
 
-    from kth.results import occupant_criteria
     from kth.results.sled_outputs import SECTIONS
 
     t = np.asarray(run.t, dtype=float)

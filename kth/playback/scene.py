@@ -14,7 +14,7 @@ from kth.body.occupant import scale_of
 from kth.errors import ConfigError
 from kth.muscles.hill import HillParameters, thesis_tension
 from kth.playback.frames import _check_frames
-from kth.results import criteria
+from kth.results import occupant_criteria
 from kth.scenarios.sled import SledModel, SledRun
 from kth.scenarios.sled.knee_foam import FACE_HALF, KneeFoamDriver
 from kth.scenarios.tissue_contact import TissueContactDriver
@@ -354,16 +354,15 @@ def _flex_triangles(m: mujoco.MjModel, i: int) -> np.ndarray:
     return tri
 
 
-def _force_color(f: np.ndarray) -> np.ndarray:
-    """Green below the Euro NCAP 3.8 kN limit, orange to 10 kN (FMVSS 208), red above."""
-    hi, fm = _limits()
+def _force_color(f: np.ndarray, size: str = "m50") -> np.ndarray:
+    """Green below the Euro NCAP 3.8 kN limit, orange to the FMVSS 208 limit, red above, by the limits kth holds for
+    the occupant's ``size`` (kth.results.occupant_criteria: the 5th female's 6.805 kN, green to red; grey where
+    kth holds none)."""
+    limits = {key: level for key, _, level in occupant_criteria.femur_limit_lines(size)}
     f = np.asarray(f)
-    out = np.tile(np.array([40, 180, 60], dtype=np.uint8), (*f.shape, 1))
-    out[f > hi] = (255, 150, 0)
-    out[f > fm] = (230, 0, 0)
+    out = np.tile(np.array([40, 180, 60] if limits else [130, 130, 130], dtype=np.uint8), (*f.shape, 1))
+    if "euro_ncap" in limits:
+        out[f > limits["euro_ncap"]] = (255, 150, 0)
+    if "fmvss208" in limits:
+        out[f > limits["fmvss208"]] = (230, 0, 0)
     return out
-
-
-def _limits() -> tuple[float, float]:
-    d = criteria.load_criteria_data()
-    return float(d["euro_ncap"]["higher_performance_limit_N"]), float(d["fmvss208"]["hybrid3_50m_limit_N"])

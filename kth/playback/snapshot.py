@@ -18,6 +18,7 @@ from kth.playback.scene import (
     mesh_scale,
     muscle_colors,
 )
+from kth.results import occupant_criteria
 from kth.scenarios.sled import SledModel, SledRun
 
 
@@ -107,12 +108,13 @@ def render_snapshot(path: str | Path, sm: SledModel, run: SledRun, t: float, *, 
             ax.quiver(*o.T, *(v * ARROW_M_PER_N).T, color="tab:blue", linewidth=2)
     ch = filtered_channels(run)
     row = int(_row_of(run, np.array([ft[j]]))[0])
+    size = occupant_criteria.criteria_size(run.config.model.occupant)  # whose limits colour the arrows
     for key in sc.section_pos:
         s_c = key[: -len("_cut")]
         f = float(ch[f"{s_c}_axial_cfc600_N"][row])
         o = sc.section_pos[key][0]
         v = sc.section_axis[key][0] * f * ARROW_M_PER_N
-        ax.quiver(*o, *v, color=_force_color(np.array(f)) / 255.0, linewidth=2.5)
+        ax.quiver(*o, *v, color=_force_color(np.array(f), size) / 255.0, linewidth=2.5)
     pts = np.vstack(pts_all) if pts_all else np.zeros((1, 3))
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     c = 0.5 * (lo + hi)
