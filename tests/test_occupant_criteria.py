@@ -170,3 +170,21 @@ def test_section_arrows_are_coloured_by_the_size_s_limits():
     assert _force_color(f, "m50").tolist() == [green, orange, orange, red]  # 3.8 kN, 10 kN
     assert _force_color(f, "f05").tolist() == [green, green, red, red]  # 6.805 kN
     assert _force_color(f, "m95").tolist() == [grey] * 4  # no limit held for the 95th male
+
+
+def test_a_sweep_over_sizes_assesses_each_case_as_its_size(tmp_path):
+    from sweepkit import tiny
+
+    from kth import sweeps
+
+    sweep = tiny('sets = ["passive"]', 'occupant = ["f05", "m95", "generic"]')
+    st = sweeps.run_sweep(sweep, tmp_path, backend="serial", progress=False, isomme=True)
+    assert st.ok == 3
+    rows = {r["occupant"]: r for r in sweeps.read_results(tmp_path).to_pylist()}
+    assert rows["f05"]["fmvss208_pass_l"] is not None and rows["f05"]["euro_ncap_band"] is None
+    assert rows["m95"]["fmvss208_pass_l"] is None and rows["m95"]["iihs_kth"] is None
+    assert rows["generic"]["euro_ncap_band"] is not None and rows["generic"]["iihs_kth"] is not None
+    for name, (_, _, _, code) in SIZES.items():
+        if name in rows:
+            test = read_isomme(tmp_path / "isomme" / rows[name]["case_id"])
+            assert {c.iso_code[10:12] for c in test.channels if c.iso_code[2:6] == "FEMR"} == {code}

@@ -41,6 +41,12 @@ def nearest_size(stature_m: float) -> str:
     return min(OCCUPANTS, key=lambda k: abs(occupant(k).stature_m - stature_m))
 
 
+def row_size(row: Mapping[str, Any]) -> str:
+    """:func:`criteria_size` of a sweep results row (its ``occupant`` name, else its ``stature_m``)."""
+    name = row.get("occupant")
+    return str(name) if name in OCCUPANTS else nearest_size(float(row["stature_m"]))
+
+
 def settings_size(settings: Mapping[str, Any]) -> str:
     """:func:`criteria_size` of a run's summary ``settings`` (their ``occupant``; none: the generic model)."""
     occ = settings.get("occupant")

@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 from kth.body.anatomy import SIDES
 from kth.errors import ConfigError
 from kth.muscles.activation_sets import THESIS_SETS, _named_sets
-from kth.results import criteria
+from kth.results import occupant_criteria
 from kth.results.tables import write_rows
 from kth.scenarios.sled import DRIFT_FLAG_N, DRIFT_WINDOW, presets
 from kth.scenarios.sled.config import POSTURE_KEYS
@@ -356,7 +356,6 @@ def _plot_marginal(path: Path, marginal: list[dict]) -> None:
 def _plot_injury(path: Path, scenarios: dict, placed: list[dict]) -> None:
     fig = Figure(figsize=(14, 4.2))
     axes = fig.subplots(1, 3)
-    en = criteria.load_criteria_data()["euro_ncap"]
     for metric, ax, xl in (("peak_mid_N", axes[0], "peak femur midshaft force [kN]"),
                            ("kuppa_ais2", axes[1], "Kuppa 2001 p(AIS 2+)"),
                            ("kuppa_ais3", axes[2], "Kuppa 2001 p(AIS 3+)")):
@@ -367,11 +366,11 @@ def _plot_injury(path: Path, scenarios: dict, placed: list[dict]) -> None:
         for p in placed:
             ax.axvline(p[metric] * scale, color="k", ls=":", lw=0.8)
             ax.text(p[metric] * scale, ax.get_ylim()[1] * 0.95, p["set"], rotation=90, fontsize=7, va="top")
-        if metric == "peak_mid_N":
-            fm = criteria.load_criteria_data()["fmvss208"]["hybrid3_50m_limit_N"]
-            ax.axvline(fm / 1e3, color="r", ls="--", lw=0.8, label=f"FMVSS 208 {fm / 1e3:g} kN")
-            ax.axvline(en["higher_performance_limit_N"] / 1e3, color="orange", ls="--", lw=0.8,
-                       label=f"Euro NCAP {en['higher_performance_limit_N'] / 1e3:g} kN")
+        if metric == "peak_mid_N":  # the limits of every size the sweep's occupants are assessed as
+            sizes = sorted({occupant_criteria.row_size(r) for rs in scenarios.values() for r in rs})
+            lines = dict.fromkeys(line for size in sizes for line in occupant_criteria.femur_limit_lines(size))
+            for key, name, level in lines:
+                ax.axvline(level / 1e3, color="orange" if key == "euro_ncap" else "r", ls="--", lw=0.8, label=name)
         ax.set_xlabel(xl)
         ax.set_ylabel("cases")
         ax.grid(alpha=0.3)

@@ -186,11 +186,10 @@ class _Store:
         import io
         import shutil
 
-        from kth.body.occupant import OCCUPANTS
-        from kth.results.occupant_criteria import nearest_size
+        from kth.results.occupant_criteria import row_size
         from kth.results.sled_outputs import write_isomme_folder
 
-        size = row["occupant"] if row.get("occupant") in OCCUPANTS else nearest_size(float(row["stature_m"]))
+        size = row_size(row)
 
         with np.load(io.BytesIO(channels)) as z:
             ch = {k: z[k] for k in z.files}
