@@ -29,6 +29,8 @@ SIGN_CONVENTIONS = {
         "femur_*_stress_Pa": "peak compressive normal stress, compression positive (Pa)",
         "hip_*": "joint force magnitude, >= 0 (N)",
         "bolster_*_N, pedal_N, footrest_N, *_crush_m, *_travel_m": "compression (crush, travel) positive",
+        "<muscle>_<side>_N": "muscle tension, pulling positive (N)",
+        "t_s": "time from the pulse's start (s; the settle before it negative)",
         "sled_accel_mps2": "the sled's acceleration along its travel, negative while the pulse slows it (SAE J211's "
                            "sign: minus the pulse's deceleration)",
         "sled_v_mps, sled_x_m, pelvis_*": "along the sled's travel (+x forward), ground frame",

@@ -386,7 +386,8 @@ def assemble_channels(sm: SledModel, t: np.ndarray, *, axial: np.ndarray, moment
     v0 = cast(float, sm.frame.v0)  # set by SledFrame.__post_init__
     sled_v = np.asarray(pulse.velocity(tp, v0), dtype=float)
     sled_x = np.asarray(pulse.displacement(tp, v0), dtype=float)
-    ch["sled_accel_mps2"] = -np.asarray(pulse.accel(tp), dtype=float)  # ground-frame, along travel
+    # The sled's acceleration along travel, ground frame: SAE J211's sign (negative while braking), unlike the pulse.
+    ch["sled_accel_mps2"] = -np.asarray(pulse.accel(tp), dtype=float)
     ch["sled_v_mps"] = sled_v
     ch["sled_x_m"] = sled_x
     ch["pelvis_x_m"] = pelvis_x + sled_x
