@@ -3,6 +3,7 @@ an ISO-MME sled acceleration channel (kth's own export) imported as the pulse; e
 
 from __future__ import annotations
 
+import fnmatch
 import json
 import re
 
@@ -136,3 +137,15 @@ def test_every_run_file_states_its_sign(twins):
     assert "Sign convention" in mme and "SAE J211" in mme
     chn = (twins / "pos" / "isomme" / "Channel").glob("*.0*")
     assert all(re.search(r"^Sign convention +:SAE J211", p.read_text(), re.M) for p in chn)
+
+
+def test_an_impact_run_states_its_signs(tmp_path):
+    out = tmp_path / "imp"
+    assert main(["impact", "--speed", "4.3", "--shells", "none", "--settle", "0.02", "--duration", "0.02",
+                 "--out", str(out)]) == 0
+    signs = json.loads((out / "summary.json").read_text())["sign_conventions"]
+    header = (out / "channels.csv").read_text().splitlines()[0].split(",")
+    assert "compression positive" in signs["channels.csv"]["impactor*_N, contact*_N, tissue*_N"]
+    named = {c.strip() for k in signs["channels.csv"] for c in k.split(",")}
+    for col in header:  # every column is named by a pattern (fnmatch: * any run of characters)
+        assert any(fnmatch.fnmatch(col, pat) for pat in named), col

@@ -35,6 +35,7 @@ from kth.body.anatomy import SIDES
 from kth.body.knee_tissue import KneeTissue
 from kth.body.skeleton import SECTIONS
 from kth.results import criteria, j211, jsonio, run_folder
+from kth.results.sled_outputs import CHANNEL_SIGNS
 from kth.results.tables import write_csv
 from kth.scenarios.impact import CONTACT_FORCE_N, KNEE_TISSUE, ImpactRun, impact_data
 
@@ -53,6 +54,19 @@ DEFINITIONS = {
                   "contact, widened to the filtered force's pulse (while above 1 N)",
     "source": "kth's definitions [A]; Yoganandan et al. 2001 (SAE 2001-22-0020) report these quantities without "
               "the abstract defining them",
+}
+#: The sign of every file of an impact run folder (summary.json ``sign_conventions``), as the sled's
+#: (kth.results.sled_outputs.CHANNEL_SIGNS) for the femur and hip channels.
+SIGN_CONVENTIONS = {
+    "channels.csv": {
+        **{k: v for k, v in CHANNEL_SIGNS.items() if k.startswith(("femur_*_axial", "hip_"))},
+        "t_s": "time from the impactor's release (s; the settle before it negative)",
+        "impactor*_N, contact*_N, tissue*_N": "compression positive (N), raw and CFC 600",
+        "pad_crush_m, tissue_compression_m": "compression positive (m)",
+        "impactor_v_mps, tissue_rate_mps": "towards the knee (compressing) positive (m/s)",
+        "impactor_x_m": "the impactor slide's position along model +x (it approaches the knee along -x)",
+    },
+    PLOT_FILE: "compression positive (up)",
 }
 #: Why a summary value can be NaN (written as null).
 NULL_REASONS = {"time_to_peak_s": "no contact in the record", "loading_rate_N_per_ms": "no rise in the record",
@@ -157,6 +171,7 @@ def summarize(run: ImpactRun, ch: Mapping[str, np.ndarray]) -> dict:
                            "relative_error": abs(lost - work) / max(abs(lost), 1e-9)}
     out["mujoco_warnings"] = list(run.warnings)
     out["definitions"] = DEFINITIONS
+    out["sign_conventions"] = SIGN_CONVENTIONS
     out["published"] = published_ranges()
     return out
 

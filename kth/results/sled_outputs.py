@@ -20,21 +20,23 @@ from kth.scenarios.sled import DRIFT_WINDOW, PRELOAD_WINDOW, SledRun
 _SECTION_SITE: dict[str, Literal["midshaft", "neck"]] = {"neck": "neck", "mid": "midshaft"}
 #: Why a summary value can be NaN (written as null, kth.results.jsonio): the batched path records no restraint force.
 NULL_REASONS = {"momentum_check.relative_error_x": "the batched path does not record the restraint impulse"}
-#: The sign of every file of a sled run folder (summary.json ``sign_conventions``): channels.csv keeps its first line
-#: as the header its readers parse, so its columns' signs are stated here, by column pattern.
+#: The sign of every column of a sled run's channels.csv, by column pattern: the file keeps its first line as the
+#: header its readers parse, so its signs are stated in summary.json (``SIGN_CONVENTIONS``).
+CHANNEL_SIGNS: dict[str, str] = {
+    "femur_*_axial_*": "compression positive (N); SAE J211 has compression negative",
+    "femur_*_moment_*": "resultant bending moment magnitude hypot(Mx, My), >= 0 (N m)",
+    "femur_*_stress_Pa": "peak compressive normal stress, compression positive (Pa)",
+    "hip_*": "joint force magnitude, >= 0 (N)",
+    "bolster_*_N, pedal_N, footrest_N, *_crush_m, *_travel_m": "compression (crush, travel) positive",
+    "<muscle>_<side>_N": "muscle tension, pulling positive (N)",
+    "t_s": "time from the pulse's start (s; the settle before it negative)",
+    "sled_accel_mps2": "the sled's acceleration along its travel, negative while the pulse slows it (SAE J211's "
+                       "sign: minus the pulse's deceleration)",
+    "sled_v_mps, sled_x_m, pelvis_*": "along the sled's travel (+x forward), ground frame",
+}
+#: The sign of every file of a sled run folder (summary.json ``sign_conventions``).
 SIGN_CONVENTIONS = {
-    "channels.csv": {
-        "femur_*_axial_*": "compression positive (N); SAE J211 has compression negative",
-        "femur_*_moment_*": "resultant bending moment magnitude hypot(Mx, My), >= 0 (N m)",
-        "femur_*_stress_Pa": "peak compressive normal stress, compression positive (Pa)",
-        "hip_*": "joint force magnitude, >= 0 (N)",
-        "bolster_*_N, pedal_N, footrest_N, *_crush_m, *_travel_m": "compression (crush, travel) positive",
-        "<muscle>_<side>_N": "muscle tension, pulling positive (N)",
-        "t_s": "time from the pulse's start (s; the settle before it negative)",
-        "sled_accel_mps2": "the sled's acceleration along its travel, negative while the pulse slows it (SAE J211's "
-                           "sign: minus the pulse's deceleration)",
-        "sled_v_mps, sled_x_m, pelvis_*": "along the sled's travel (+x forward), ground frame",
-    },
+    "channels.csv": CHANNEL_SIGNS,
     "settings.pulse": "deceleration positive, m/s^2 (a J211-signed table is negated where it is read: "
                       "--pulse csv:PATH:j211, isomme:DIR)",
     "femur_axial_force.png, femur_stress.png": "compression positive (up)",
