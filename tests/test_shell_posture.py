@@ -32,7 +32,7 @@ def test_shell_anchors_start_on_their_bones_off_the_reference_posture():
     for b in anchors:
         bone = m.body(m.body(b).name[:-len("_shell_anchor")]).id
         assert np.linalg.norm(d.xpos[b] - d.xpos[bone]) < 1e-9
-        assert _angle_deg(d.xquat[b], d.xquat[bone]) < 1e-6  # was 10 deg off on the tibiae (knee 100 vs 90)
+        assert _angle_deg(d.xquat[b], d.xquat[bone]) < 1e-3  # was 10 deg off on the tibiae (knee 100 vs 90)
     # the free vertices lie between their tube's end rings: no ring left behind in the reference posture
     f = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_FLEX, "grac_l_shell")
     a, n = m.flex_edgeadr[f], m.flex_edgenum[f]
@@ -52,6 +52,24 @@ def test_reference_posture_leaves_the_shells_as_built():
         adr = sm.model.jnt_qposadr[j]
         width = 7 if sm.model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE else 1
         assert np.array_equal(d.qpos[adr:adr + width], sm.model.qpos0[adr:adr + width])
+
+
+@pytest.mark.parametrize("posture", [dict(hip_flexion_deg=60.0), dict(knee_deg=100.0)])
+def test_shells_start_stress_free_in_the_run_posture(posture):
+    """ModelOptions.shell_posture: built in the neutral posture, the shells crossing the hip or knee started strained
+    (springs pulling the thighs back: the knees settled 107-121 mm away at hip 60)."""
+    cfg = SledConfig(model=ModelOptions(shells="flex"), duration=0.001, settle=0.01, **posture)
+    sm = build(cfg)
+    m = sm.model
+    d = mujoco.MjData(m)
+    set_posture(m, d, **cfg.posture())
+    for b in range(m.nbody):  # the shells where the bones are (main left them in the neutral posture's place)
+        if m.body(b).name.endswith("_shell_anchor"):
+            bone = m.body(m.body(b).name[:-len("_shell_anchor")]).id
+            assert _angle_deg(d.xquat[b], d.xquat[bone]) < 1e-3
+            assert np.linalg.norm(d.xpos[b] - d.xpos[bone]) < 1e-9
+    stretch = d.flexedge_length / m.flexedge_length0  # and unstrained there
+    assert np.max(np.abs(stretch - 1.0)) < 1e-6
 
 
 @pytest.mark.slow

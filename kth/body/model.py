@@ -43,6 +43,12 @@ class ModelOptions:
         reference_posture: Posture (kth.body.skeleton.set_posture keywords) in which the thesis-set muscles are at their
             optimal length and the shells are stress-free: the seated crash posture by default (the thesis built its
             muscles on the seated KTH, MAT_MUSCLE initial stretch ratio 1).
+        shell_posture: Posture in which the flex shells are built stress-free, where it is not ``reference_posture``
+            (None): the posture a run starts in. The shells carry the muscles' mass; their membrane is no muscle
+            force (the Hill law is), so a subject seated in another posture starts with them unstrained. Built in
+            the neutral posture instead, the shells crossing the hip were strained by a 30 deg change as springs
+            pulling the thighs back: at hip flexion 60 deg the knees settled 107-121 mm from their posture (2 mm
+            without shells) and the small female's diverged.
         timestep: Integration step [s].
         occupant: The subject the model is scaled to (kth.body.occupant: ``occupant("f05")``,
             ``custom_occupant(stature_m, mass_kg)``); None, the default, is the generic model unscaled.
@@ -57,6 +63,7 @@ class ModelOptions:
     free_pelvis: bool = True
     sides: tuple[str, ...] = SIDES
     reference_posture: dict[str, Any] = field(default_factory=lambda: dict(SEATED))
+    shell_posture: dict[str, Any] | None = None
     timestep: float = DEFAULT_TIMESTEP
     occupant: oc.Occupant | None = None
 
@@ -121,6 +128,8 @@ def assemble(options: ModelOptions = ModelOptions()) -> tuple[mujoco.MjSpec, mu.
     set_posture(tmp, data, **o.reference_posture)
     mu.fit_to_reference(layout, {e.name: float(data.ten_length[tmp.tendon(e.name).id]) for e in layout.elements})
     mu.add_actuators(spec, layout, o.law, dynamics=o.dynamics)
+    if o.shell_posture is not None and o.shells == "flex" and o.shell_posture != o.reference_posture:
+        set_posture(tmp, data, **o.shell_posture)  # the shells' stress-free shape (ModelOptions.shell_posture)
     shells = mu.add_shells(spec, layout, tmp, data, mode=o.shells, nseg=o.shell_segments)
     return spec, layout, shells
 

@@ -527,7 +527,8 @@ def _check_posture(config: ImpactConfig, model: mujoco.MjModel, face: str, knee:
 
 def build(config: ImpactConfig) -> ImpactModel:
     """Build the impact scene around the seated occupant and compile it."""
-    o = replace(config.model, reference_posture=config.reference_posture())
+    # the muscles' architecture set in the neutral posture, the shells stress-free in the run's (ModelOptions)
+    o = replace(config.model, reference_posture=config.reference_posture(), shell_posture=config.posture())
     spec, layout, shells = assemble(o)
     spec.modelname = "kth_impact"
     # As the sled: a diverged run stops where it diverges (StepGuard), and Coulomb's elliptic friction cone

@@ -193,7 +193,8 @@ def reference_data(model: mujoco.MjModel, config: SledConfig) -> mujoco.MjData:
 
 def assemble_scene(config: SledConfig) -> SledSpec:
     """The sled scene around the seated occupant, as an MjSpec (not compiled)."""
-    o = replace(config.model, reference_posture=config.reference_posture())
+    # the muscles' architecture set in the neutral posture, the shells stress-free in the run's (ModelOptions)
+    o = replace(config.model, reference_posture=config.reference_posture(), shell_posture=config.posture())
     spec, layout, shells = assemble(o)
     spec.modelname = f"kth_sled_{config.preset}"
     # A diverging run must stop where it diverges (kth.scenarios.divergence.StepGuard), not be reset and go on.
