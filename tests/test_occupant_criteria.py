@@ -145,6 +145,7 @@ def test_slides_name_the_occupant_or_refuse_a_protocol_without_its_limits(folder
         assert "none for the Hybrid III 95th percentile male" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_the_recording_draws_the_size_s_limits(tmp_path):
     pytest.importorskip("rerun")
     from test_playback import column, read_rrd
@@ -172,6 +173,7 @@ def test_section_arrows_are_coloured_by_the_size_s_limits():
     assert _force_color(f, "m95").tolist() == [grey] * 4  # no limit held for the 95th male
 
 
+@pytest.mark.slow
 def test_a_sweep_over_sizes_assesses_each_case_as_its_size(tmp_path):
     from sweepkit import tiny
 
