@@ -118,6 +118,7 @@ def test_the_j211_twin_runs_the_same_crash_and_the_unmarked_one_is_refused(twins
 def test_kth_s_isomme_export_imports_as_the_run_s_pulse(twins, tmp_path):
     out = tmp_path / "again"
     assert main(["sled", *QUICK, "--pulse", f"isomme:{twins / 'pos' / 'isomme'}", "--out", str(out)]) == 0
+    assert parse_pulse(f"isomme:{twins / 'pos'}") == parse_pulse(f"isomme:{twins / 'pos' / 'isomme'}")  # run folder
     a = np.genfromtxt(twins / "pos" / "channels.csv", delimiter=",", names=True)
     b = np.genfromtxt(out / "channels.csv", delimiter=",", names=True)
     assert np.max(np.abs(a["sled_accel_mps2"] - b["sled_accel_mps2"])) <= 1e-9 * np.max(np.abs(a["sled_accel_mps2"]))

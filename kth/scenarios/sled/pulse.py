@@ -429,7 +429,8 @@ ISOMME_CUT_FRACTION = 0.01
 def isomme_pulse(directory: str | Path) -> TabulatedPulse:
     """The sled pulse of an ISO/TS 13499 (ISO-MME) folder: its sled acceleration channel along travel,
     ``?0SLED0000??ACX?`` (as ``10SLED000000ACX0``, kth's own export), SAE J211 sign (negative while braking),
-    in g or m/s^2 by its Unit line; the samples from the channel's time zero on (the pulse clock's start).
+    in g or m/s^2 by its Unit line; the samples from the channel's time zero on (the pulse clock's start). A kth sled
+    run folder stands for its ``isomme/``.
 
     Raises:
         ConfigError: No such channel or several, an unknown unit, or a channel that loses more than
@@ -439,8 +440,11 @@ def isomme_pulse(directory: str | Path) -> TabulatedPulse:
     from kth.results.isomme import read_isomme
 
     where = f"pulse isomme:{directory}"
+    root = Path(directory)
+    if not any(root.glob("*.mme")) and (root / "isomme").is_dir():  # a kth sled run folder: its export
+        root = root / "isomme"
     try:
-        test = read_isomme(directory)
+        test = read_isomme(root)
     except ConfigError as e:
         raise ConfigError(f"{where}: {e}") from None
     sled = [c for c in test.channels
