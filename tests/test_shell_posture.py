@@ -73,9 +73,13 @@ def test_shells_start_stress_free_in_the_run_posture(posture):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("posture", [dict(knee_deg=100.0), dict(hip_flexion_deg=75.0, knee_deg=100.0)])
-def test_small_female_flex_shells_do_not_diverge(posture):
-    """Diverged on main (mjWARN_BADQACC in the gracilis shell: t = 0.0741 s at knee 100, in the settle at hip 75 +
-    knee 100); ~15 s each."""
-    r = run(build(_f05(duration=0.1, **posture)))
+@pytest.mark.parametrize("activation, posture", [("set1", dict(knee_deg=100.0)), ("passive", dict(knee_deg=100.0)),
+                                                  ("passive", dict(knee_deg=110.0)),
+                                                  ("set1", dict(hip_flexion_deg=75.0, knee_deg=100.0))])
+def test_small_female_flex_shells_do_not_diverge(activation, posture):
+    """Diverged on main (mjWARN_BADQACC in the gracilis shell: set 1 at knee 100 at t = 0.0741 s, the others in the
+    settle); ~5 s each."""
+    cfg = SledConfig(model=ModelOptions(shells="flex", occupant=occupant("f05")), activation=activation,
+                     duration=0.1, **posture)
+    r = run(build(cfg))
     assert np.all(np.isfinite(r.channels["femur_l_mid_axial_N"]))

@@ -26,15 +26,14 @@ PENETRATION_TOL = 1e-3
 FIRST_TOUCH_TOL = 0.008 + PENETRATION_TOL
 
 
-def posture_fields(config: Any) -> str:
-    """The posture fields and their values, as an error message starts (``hip_flexion_deg 110 / knee_deg 60``)."""
+def posture_fields(config: Any) -> tuple[str, str]:
+    """(the posture fields, as an error message starts; their values in words): ``hip_flexion_deg / ...`` (which
+    kth.errors.renamed turns into the command's options) and ``hip flexion 110, adduction 0, knee 60 deg``."""
     from kth.scenarios.sled.config import POSTURE_KEYS  # (the sled package imports this module)
 
-    return " / ".join(f"{k} {config.posture_deg(k):g}" for k in POSTURE_KEYS)
-
-
-def _names(fields: str) -> str:
-    return " / ".join(part.split(" ")[0] for part in fields.split(" / "))
+    words = ", ".join(f"{k.removesuffix('_deg').removeprefix('hip_').replace('_', ' ')} {config.posture_deg(k):g}"
+                      for k in POSTURE_KEYS)
+    return " / ".join(POSTURE_KEYS), f"hip {words} deg"
 
 
 def check_no_penetration(model: mujoco.MjModel, data: mujoco.MjData, config: Any, what: str) -> None:
@@ -47,8 +46,8 @@ def check_no_penetration(model: mujoco.MjModel, data: mujoco.MjData, config: Any
     worst = min((c for c in data.contact[:data.ncon] if not soft(c)), key=lambda c: c.dist, default=None)
     if worst is None or worst.dist >= -PENETRATION_TOL:
         return
-    fields = posture_fields(config)
-    raise ConfigError(f"{_names(fields)}: in the {what} at {fields} deg, {model.geom(worst.geom1).name} and "
+    fields, values = posture_fields(config)
+    raise ConfigError(f"{fields}: in the {what} at {values}, {model.geom(worst.geom1).name} and "
                       f"{model.geom(worst.geom2).name} start {-1e3 * worst.dist:.0f} mm through each other (criterion: "
                       f"no contact more than {1e3 * PENETRATION_TOL:g} mm in before the settle); choose a posture "
                       "whose legs clear the seat, the knee's face and each other")
@@ -83,8 +82,8 @@ def check_knee_meets_face(model: mujoco.MjModel, data: mujoco.MjData, config: An
             continue
         d = _distance(model, data, g, f, reach)
         if d < d_knee - FIRST_TOUCH_TOL:
-            fields = posture_fields(config)
-            raise ConfigError(f"{_names(fields)}: in the {what} at {fields} deg, {model.geom(g).name} lies "
+            fields, values = posture_fields(config)
+            raise ConfigError(f"{fields}: in the {what} at {values}, {model.geom(g).name} lies "
                               f"{1e3 * (d_knee - d):.0f} mm nearer the {face} than the knee's front (criterion: the "
                               f"face meets the knee first, nothing else more than {1e3 * FIRST_TOUCH_TOL:g} mm "
                               "nearer it than the knee); choose a posture that brings the knee to the face")
