@@ -9,6 +9,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+import kth
 from kth import paths
 from kth.errors import EXIT_FAILED_CASES, ConfigError, KthError, SimulationError, renamed
 
@@ -94,11 +95,10 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 
 def _cmd_control2(args: argparse.Namespace) -> int:
-    import mujoco
-
     from kth.muscles.activation import parse_activation
     from kth.results import jsonio, tables
     from kth.scenarios import control2
+    from kth.versions import versions
 
     config = control2.Control2Config(law=args.law, extensor=args.extensor,
                                      activation=parse_activation(args.activation), duration=args.duration)
@@ -111,7 +111,7 @@ def _cmd_control2(args: argparse.Namespace) -> int:
     out = paths.output_dir(args.out)
     out.mkdir(parents=True, exist_ok=True)
     summary: dict = {"settings": {"law": args.law, "extensor": args.extensor, "activation": args.activation,
-                                  "mujoco": mujoco.__version__}}
+                                  **versions()}}
     recorded: list = []
     for s in setups:
         print(f"control2: {s} ...", flush=True)
@@ -392,7 +392,8 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 def _add_sled_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--preset", default="nb0221")
-    p.add_argument("--pulse", help="half_sine:DV:T | trapezoid:DV:T:RISE:FALL | csv:PATH (default: the preset's)")
+    p.add_argument("--pulse", help="half_sine:DV:T | trapezoid:DV:T:RISE:FALL | csv:PATH (deceleration +) | "
+                                   "csv:PATH:j211 | isomme:DIR (default: the preset's)")
     p.add_argument("--gap", type=float, help="knee-bolster gap [m] (default: the preset's 0.038)")
     p.add_argument("--bolster", choices=["plate", "foam", "plate_tissue"], default=None,
                    help="knee bolster: plate (a rigid face on a foam block) | foam (the knee indents the foam through "
@@ -451,6 +452,7 @@ def _cmd_mjcf(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = argparse.ArgumentParser(prog="kth", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"kth {kth.__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("muscles", help="print a muscle parameter set with its derived columns")
