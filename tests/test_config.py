@@ -127,9 +127,10 @@ def test_to_dict_holds_every_field_that_changes_a_run():
     model_fields = set(_MODEL_KEYS) | {"timestep", "occupant"}
     variants = _variants()
     assert set(variants) == fields | model_fields  # a new field needs a variant here (and a key in to_dict)
-    # the model options the sled does not record are fixed by it: checked, not silently dropped
+    # the model options the sled does not record are fixed by it (the postures: the preset's and the run's own):
+    # checked, not silently dropped
     assert {f.name for f in dataclasses.fields(ModelOptions)} - model_fields == {"free_pelvis", "sides",
-                                                                                 "reference_posture"}
+                                                                                 "reference_posture", "shell_posture"}
     base = sled.SledConfig(model=RIGID).to_dict()
     for name, cfg in variants.items():
         assert cfg.to_dict() != base, name

@@ -146,10 +146,11 @@ def test_load_cell_follows_the_tissue_law(padded: impact.ImpactResult) -> None:
 
 def test_tissue_softens_the_knee(padded: impact.ImpactResult, boxed: impact.ImpactResult) -> None:
     """The tissue in series with the pad: a lower peak and loading rate than the rigid box (8.1 against 11.2 kN,
-    589 against 839 N/ms at 4.3 m/s, measured), less pad crush, and the tissue takes work from the pendulum."""
+    13,035 against 14,450 N/ms at 4.3 m/s, measured: the steepest 0.4 ms, the pad's elastic onset, softened by the
+    tissue in series), less pad crush, and the tissue takes work from the pendulum."""
     st, sb = padded.summary, boxed.summary
     assert st["peak_force_N"] < 0.8 * sb["peak_force_N"]
-    assert st["loading_rate_N_per_ms"] < 0.8 * sb["loading_rate_N_per_ms"]
+    assert st["loading_rate_N_per_ms"] < 0.95 * sb["loading_rate_N_per_ms"]
     assert st["max_pad_crush_m"] < sb["max_pad_crush_m"]
     assert st["energy_check"]["work_on_knee_J"] > 2.0 * sb["energy_check"]["work_on_knee_J"]
 
@@ -175,7 +176,7 @@ def test_summary_definitions(padded: impact.ImpactResult) -> None:
 
 def test_shape_measures_of_a_half_sine() -> None:
     """Peak, loading rate and impulse of an analytic half-sine pulse F0 sin(pi t / T) (CFC 600, 0.1 ms samples):
-    2 F0 T / pi and F0 sin(pi w / T) / w (the steepest window w, criteria.rise_10_90), within 1 % (the rate 3 %)."""
+    2 F0 T / pi and F0 sin(pi w / T) / w (the steepest window w, criteria.rise_10_90), within 1 %."""
     f0, dur, dt = 5000.0, 0.010, 1e-4
     t = np.round(np.arange(-0.01, 0.04 + dt / 2, dt), 10)
     f = np.where((t >= 0) & (t <= dur), f0 * np.sin(np.pi * np.clip(t, 0, dur) / dur), 0.0)

@@ -11,6 +11,7 @@ from kth.errors import ConfigError, SimulationError
 from kth.results import sled_outputs
 from kth.scenarios import sled
 from kth.scenarios.sled import batched, foam
+from kth.scenarios.sled import scene as sled_scene
 
 RIGID = ModelOptions(shells="none")
 #: Batched against Python path, RMS difference of each channel relative to its peak, when the run is split at the
@@ -111,8 +112,10 @@ def test_batched_coarse_settle_matches_the_default_path(coarse_vs_fine):
         assert np.sqrt(np.mean((a - b) ** 2)) <= SPLIT_TOL_COARSE * np.abs(b).max(), k
 
 
-def test_a_knee_on_the_bolster_during_the_coarse_settle_fails_the_case():
+def test_a_knee_on_the_bolster_during_the_coarse_settle_fails_the_case(monkeypatch):
     # A 0.1 mm gap: the braced knee presses on the plate while settling, which the re-massed plate cannot model.
+    # (The scene's posture check refuses that start, the tibial tuberosity 3 mm through the face: left out here.)
+    monkeypatch.setattr(sled_scene, "check_seated_scene", lambda *a, **k: None)
     cfg = _cfg(4e-4, gap=1e-4)
     with pytest.raises(SimulationError, match="reached its bolster during the coarse settle"):
         sled.run(sled.build(cfg))

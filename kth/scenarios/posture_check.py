@@ -26,17 +26,19 @@ PENETRATION_TOL = 1e-3
 FIRST_TOUCH_TOL = 0.008 + PENETRATION_TOL
 
 
-def posture_fields(config: Any) -> tuple[str, str]:
+def posture_fields(config: Any, extra: Sequence[str] = ()) -> tuple[str, str]:
     """(the posture fields, as an error message starts; their values in words): ``hip_flexion_deg / ...`` (which
-    kth.errors.renamed turns into the command's options) and ``hip flexion 110, adduction 0, knee 60 deg``."""
+    kth.errors.renamed turns into the command's options; ``extra``: other fields that place the scene, e.g. the
+    sled's ``gap``) and ``hip flexion 110, adduction 0, knee 60 deg``."""
     from kth.scenarios.sled.config import POSTURE_KEYS  # (the sled package imports this module)
 
     words = ", ".join(f"{k.removesuffix('_deg').removeprefix('hip_').replace('_', ' ')} {config.posture_deg(k):g}"
                       for k in POSTURE_KEYS)
-    return " / ".join(POSTURE_KEYS), f"hip {words} deg"
+    return " / ".join((*POSTURE_KEYS, *extra)), f"hip {words} deg"
 
 
-def check_no_penetration(model: mujoco.MjModel, data: mujoco.MjData, config: Any, what: str) -> None:
+def check_no_penetration(model: mujoco.MjModel, data: mujoco.MjData, config: Any, what: str,
+                         extra: Sequence[str] = ()) -> None:
     """ConfigError unless every contact of the posed scene on ``data`` (after mj_forward) is within PENETRATION_TOL:
     no leg through a seat, floor, bolster or impactor part, nor through the other leg."""
     def soft(c: Any) -> bool:  # the thighs' flesh on flesh (or on the half model's plane): soft tissue pressed
@@ -46,7 +48,7 @@ def check_no_penetration(model: mujoco.MjModel, data: mujoco.MjData, config: Any
     worst = min((c for c in data.contact[:data.ncon] if not soft(c)), key=lambda c: c.dist, default=None)
     if worst is None or worst.dist >= -PENETRATION_TOL:
         return
-    fields, values = posture_fields(config)
+    fields, values = posture_fields(config, extra)
     raise ConfigError(f"{fields}: in the {what} at {values}, {model.geom(worst.geom1).name} and "
                       f"{model.geom(worst.geom2).name} start {-1e3 * worst.dist:.0f} mm through each other (criterion: "
                       f"no contact more than {1e3 * PENETRATION_TOL:g} mm in before the settle); choose a posture "
@@ -66,7 +68,7 @@ def colliding_geoms(model: mujoco.MjModel, bodies: Iterable[int]) -> list[int]:
 
 def check_knee_meets_face(model: mujoco.MjModel, data: mujoco.MjData, config: Any, face: str,
                           knee: Sequence[str], skin: float, others: Iterable[int], what: str,
-                          front: Sequence[str] = ()) -> None:
+                          front: Sequence[str] = (), extra: Sequence[str] = ()) -> None:
     """ConfigError unless the knee's contact (``knee`` geoms, ``skin`` of tissue ahead of them) is the part of the
     occupant nearest the ``face`` geom on the posed ``data``: no shin, foot, thigh or other knee lies nearer, so the
     face meets the knee's front first (criterion stated in the message). ``others``: the occupant geoms to compare;
@@ -82,7 +84,7 @@ def check_knee_meets_face(model: mujoco.MjModel, data: mujoco.MjData, config: An
             continue
         d = _distance(model, data, g, f, reach)
         if d < d_knee - FIRST_TOUCH_TOL:
-            fields, values = posture_fields(config)
+            fields, values = posture_fields(config, extra)
             raise ConfigError(f"{fields}: in the {what} at {values}, {model.geom(g).name} lies "
                               f"{1e3 * (d_knee - d):.0f} mm nearer the {face} than the knee's front (criterion: the "
                               f"face meets the knee first, nothing else more than {1e3 * FIRST_TOUCH_TOL:g} mm "

@@ -395,13 +395,13 @@ def check_seated_scene(config: SledConfig, model: mujoco.MjModel, occupant: np.n
     face. ConfigError naming the posture fields otherwise."""
     data = mujoco.MjData(model)
     set_posture(model, data, **config.posture(), sides=config.sides)
-    check_no_penetration(model, data, config, "sled")
+    check_no_penetration(model, data, config, "sled", extra=("gap",))
     others = colliding_geoms(model, occupant)
     for face in faces:  # bolster_{side}_face
         side = face.split("_")[1]
         skin = KneeTissue.load().thickness if config.bolster_kind == "plate_tissue" else 0.0
         check_knee_meets_face(model, data, config, face, [f"knee_{side}_contact"], skin, others, "sled",
-                              front=[f"tibia_{side}_tuberosity"])
+                              front=[f"tibia_{side}_tuberosity"], extra=("gap",))
 
 
 def compile_scene(scene: SledSpec) -> SledModel:
