@@ -34,3 +34,13 @@ def test_noise_moves_the_rate_in_proportion():
     for eps in (1.0, 10.0):  # N of noise on a 7 kN curve
         r = criteria.rise_10_90(t, f + rng.uniform(-eps, eps, f.size)).loading_rate_N_per_s
         assert abs(r / base - 1.0) < 20 * eps / 7000.0
+
+
+def test_a_tension_released_is_no_loading():
+    """A femur pulled into tension and let go before its compression rise: only the rise above the baseline counts
+    (the indented-foam bolster's passive run: -4.2 kN released at ~4.8 kN/ms before a 654 N peak)."""
+    knots_t = [0.0, 0.01, 0.011, 0.02, 0.03, 0.04]
+    knots_f = [0.0, -4000.0, 0.0, 0.0, 700.0, 0.0]  # 4 kN released in 1 ms; then 700 N over 10 ms
+    t = np.unique(np.concatenate([np.arange(0.0, 0.04, 1e-5), knots_t]))
+    r = criteria.rise_10_90(t, np.interp(t, knots_t, knots_f))
+    assert r.loading_rate_N_per_s == pytest.approx(700.0 / 0.01, rel=1e-6)

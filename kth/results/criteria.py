@@ -387,16 +387,17 @@ def steepest_slope(t: np.ndarray, f: np.ndarray, window: float) -> tuple[float, 
 def rise_10_90(t: npt.ArrayLike, force_N: npt.ArrayLike, baseline_N: float = 0.0) -> RiseResult:
     """Loading rate and 10-90 % rise time of a force record.
 
-    Loading rate: the largest mean slope of the record over a window of kth/data/criteria.toml [shape]
-    ``rate_window_s`` (0.4 ms, the 10-90 % rise of a CFC 600 channel's own step response: a steeper slope over a
-    shorter window would be the filter's, not the test's), the peak of the force's derivative averaged over that
-    window: the "instantaneous" (peak) loading rate of the impact-force literature, the largest slope of the force
-    record, as in Milner, Ferber, Pollard, Hamill and Davis 2006 (Med Sci Sports Exerc 38:323, ground reaction
-    force), here over a stated window [A: the convention from that literature; the window is kth's]. Rise time:
+    Loading rate: the largest mean slope of the record above F0 (its samples clipped at F0) over a window of
+    kth/data/criteria.toml [shape] ``rate_window_s`` (0.4 ms, the 10-90 % rise of a CFC 600 channel's own step
+    response: a steeper slope over a shorter window would be the filter's, not the test's), the peak of the force's
+    derivative averaged over that window: the "instantaneous" (peak) loading rate of the impact-force literature,
+    the largest slope of the force record, as in Milner, Ferber, Pollard, Hamill and Davis 2006 (Med Sci Sports
+    Exerc 38:323, ground reaction force), here over a stated window [A: the convention from that literature; the
+    window is kth's]. Rise time:
     the 10-90 % rise of a ramp at that rate, 0.8 (F_peak - F0) / rate (for a linear rise longer than the window:
     the classic 10-90 % rise, IEEE Std 181-2011's transition duration [C]).
 
-    Why not the two crossings (kth's definition before issue 28: 0.8 A / (t90 - t10) on the first 90 % crossing):
+    Why not the two crossings (kth's earlier definition: 0.8 A / (t90 - t10) on the first 90 % crossing):
     a brief overshoot that stopped just short of 90 % of the peak (an impact pad's plateau) or just past it moved
     t90 from the overshoot to the late peak, and the rate by 10-20x (589 and 9,407 N/ms for two nearly equal 4.3 m/s
     impactor curves). Here a change of the curve by eps (N) moves the rate by at most 2 eps / window and the rise
@@ -424,7 +425,9 @@ def rise_10_90(t: npt.ArrayLike, force_N: npt.ArrayLike, baseline_N: float = 0.0
         return RiseResult(peak, float(t_a[ip]), nan, nan, nan, nan)
     if len(t_a) < 2:
         return RiseResult(peak, float(t_a[ip]), float(t_a[0]), float(t_a[0]), 0.0, math.inf)
-    rate, t_mid, f_mid = steepest_slope(t_a, f_a, float(tab["rate_window_s"]))
+    # compression loading only: the samples clipped at F0, so that a tension's release (a femur pulled to -4 kN and
+    # let go, the indented-foam bolster's passive run) is no loading (clipping keeps the rate as stable: 1-Lipschitz)
+    rate, t_mid, f_mid = steepest_slope(t_a, np.maximum(f_a, f0), float(tab["rate_window_s"]))
     if not rate > 0.0:
         return RiseResult(peak, float(t_a[ip]), nan, nan, nan, nan)
     step = peak - f0
