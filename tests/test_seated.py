@@ -53,3 +53,15 @@ def test_cli_exits_5_with_the_failure_record(no_posture_check, tmp_path):
     assert rc == 5
     record = json.loads((out / cli.FAILURE_RECORD).read_text())
     assert record["exit_status"] == 5 and record["state"]["time_s"] == pytest.approx(0.3, abs=1e-3)
+
+
+@pytest.mark.parametrize("adduction, says", [(30.0, "the pelvis 345 mm off"), (10.0, "tibia_r_shaft_capsule 15 mm")])
+def test_an_unseatable_impact_settle_fails_before_the_release(monkeypatch, adduction, says):
+    """Main released the pendulum into a settle that had thrown the crossed knees apart (adduction 30: the pendulum
+    knocked away, peak 0 N, exit 0) or left the shins through each other (adduction 10: the other leg loaded)."""
+    from kth.scenarios import impact
+
+    monkeypatch.setattr(impact, "_check_posture", lambda *a, **k: None)  # the scene's start check left out
+    with pytest.raises(UnseatedError, match="the settle ended in no seated state") as e:
+        impact.run_impact(impact.ImpactConfig(model=RIGID, hip_adduction_deg=adduction))
+    assert says in str(e.value)
