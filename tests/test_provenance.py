@@ -49,7 +49,7 @@ OUTPUT_NAMES = frozenset({
     "femur_axial_force.png", "femur_stress.png", "comparison_femur_l_axial.png",  # kth sled, kth compare
     "impact_force.png", "snapshot.png",  # kth impact, kth playback --snapshot
     "channels/<case_id>.npz", "failed/<case_id>.json",  # kth sweep (kth.sweeps.store)
-    "run.json", "optimize.json",  # every run folder's completion record; kth optimize's manifest
+    "run.json", "optimize.json", "failure.json",  # run folders' completion and failure records; kth optimize's manifest
 })
 #: Upstream source files cited as external sources: OpenSim models in opensim-org/opensim-models (snapshot
 #: 20a888b9655e73fb84963d6e03eee3752cf6074b, as the kth/data CSV headers give it) and the ISO-MME channel-code

@@ -37,15 +37,18 @@ def posture_fields(config: Any, extra: Sequence[str] = ()) -> tuple[str, str]:
     return " / ".join((*POSTURE_KEYS, *extra)), f"hip {words} deg"
 
 
+def soft_pair(model: mujoco.MjModel, contact: Any) -> bool:
+    """A contact of the thighs' flesh on flesh (or on the half model's symmetry plane, which stands for the other
+    thigh): soft tissue pressed together as the thighs adduct, not a leg through a part."""
+    names = (model.geom(contact.geom1).name, model.geom(contact.geom2).name)
+    return all(n.endswith("_flesh") or n == "symmetry_plane" for n in names)
+
+
 def check_no_penetration(model: mujoco.MjModel, data: mujoco.MjData, config: Any, what: str,
                          extra: Sequence[str] = ()) -> None:
     """ConfigError unless every contact of the posed scene on ``data`` (after mj_forward) is within PENETRATION_TOL:
     no leg through a seat, floor, bolster or impactor part, nor through the other leg."""
-    def soft(c: Any) -> bool:  # the thighs' flesh on flesh (or on the half model's plane): soft tissue pressed
-        names = (model.geom(c.geom1).name, model.geom(c.geom2).name)  # together as the thighs adduct
-        return all(n.endswith("_flesh") or n == "symmetry_plane" for n in names)
-
-    worst = min((c for c in data.contact[:data.ncon] if not soft(c)), key=lambda c: c.dist, default=None)
+    worst = min((c for c in data.contact[:data.ncon] if not soft_pair(model, c)), key=lambda c: c.dist, default=None)
     if worst is None or worst.dist >= -PENETRATION_TOL:
         return
     fields, values = posture_fields(config, extra)

@@ -13,6 +13,7 @@ import numpy as np
 from kth.body.skeleton import SECTIONS
 from kth.errors import UnseatedError
 from kth.scenarios.divergence import STATE_SPEC, active_warnings, state_dump
+from kth.scenarios.posture_check import soft_pair
 
 #: How far a knee centre may settle from where the posture put it [m] [A]: settled runs move it <= 33 mm (the large
 #: male at hip 105 / adduction +5, the thighs sinking into the seat; 1-2 mm at the neutral posture, passive and set 1,
@@ -58,7 +59,8 @@ def check_seated(model: mujoco.MjModel, data: mujoco.MjData, start: SeatedStart,
     moved = float(np.linalg.norm(data.xpos[model.body("pelvis").id] - start.pelvis))
     if moved > PELVIS_TOL_M:
         problems.append(f"the pelvis {1e3 * moved:.0f} mm off its seat position (limit {1e3 * PELVIS_TOL_M:.0f} mm)")
-    deepest = min(data.contact[:data.ncon], key=lambda c: c.dist, default=None)
+    deepest = min((c for c in data.contact[:data.ncon] if not soft_pair(model, c)), key=lambda c: c.dist,
+                  default=None)
     if deepest is not None and -deepest.dist > PENETRATION_M:
         problems.append(f"{model.geom(deepest.geom1).name} {1e3 * -deepest.dist:.0f} mm into "
                         f"{model.geom(deepest.geom2).name} (limit {1e3 * PENETRATION_M:g} mm)")
