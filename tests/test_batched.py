@@ -85,6 +85,7 @@ def runs():
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["passive", "set1"])
 def test_batched_channels_match_python_path(runs, name):
     ref, nat, _ = runs[name]
@@ -140,6 +141,7 @@ def test_missing_compiler_is_a_clear_error(monkeypatch, tmp_path):
         batched.compile_library(tmp_path / "x.so")
 
 
+@pytest.mark.slow
 def test_sweep_rollout_backend_matches_serial(tmp_path):
     from kth import sweeps
 

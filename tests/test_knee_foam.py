@@ -193,6 +193,7 @@ def test_nb0221_indented_foam_bolster_converges_and_has_no_spikes():
     assert summarize(run, filtered_channels(run))["momentum_check"]["relative_error_x"] < 1e-4
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("size", ["f05", "m95"])
 def test_thigh_flesh_joins_behind_the_knee_front_at_every_size(size, monkeypatch):
     """The distal thigh's flesh (scaled with the occupant's length, as its bones) meets the foam only once the knee has

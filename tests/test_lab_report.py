@@ -31,6 +31,7 @@ def _texts(path) -> list[str]:
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("protocol", ["fmvss208", "euro_ncap", "un_r94", "iihs"])
 def test_the_report_prints_kth_s_femur_values(run_dir, tmp_path, capsys, protocol):
     out = tmp_path / f"{protocol}.pptx"

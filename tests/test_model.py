@@ -95,6 +95,7 @@ def test_bad_options():
         km.ModelOptions(timestep=1e-3)
 
 
+@pytest.mark.slow
 def test_shells_stay_attached_through_hip_and_knee_motion():
     """Swing the legs through a large hip and knee excursion: the shell anchors stay welded, nothing diverges."""
     k = km.build(km.ModelOptions(free_pelvis=False))

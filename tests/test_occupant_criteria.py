@@ -61,6 +61,7 @@ def test_the_rule_for_sizes_not_named():
         assert occupant_criteria.criteria_size(occupant(k)) == k
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(SIZES))
 def test_summary_criteria_follow_the_occupant(folders, name):
     _, size, limit, _ = SIZES[name]

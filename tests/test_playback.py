@@ -196,6 +196,7 @@ def test_no_frames_is_a_config_error(small, tmp_path):
         playback.save_frames(tmp_path / "f.npz", bare)
 
 
+@pytest.mark.slow
 def test_saved_run_folder_and_cli(small, tmp_path):
     from kth.cli import main
 

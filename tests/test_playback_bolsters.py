@@ -36,6 +36,7 @@ def test_plate_tissue_shows_the_tissue_s_force_on_the_knee():
     assert fx.max() == pytest.approx(fb.max(), rel=0.02)
 
 
+@pytest.mark.slow
 def test_foam_shows_its_force_and_its_block(tmp_path):
     sm, run, sc, fb, fx = _scene("foam")
     assert fb.max() > 300.0

@@ -175,6 +175,7 @@ sets = ["passive"]
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("backend", ["local", "ray", "rollout"])
 def test_every_size_and_posture_runs_on_each_backend(tmp_path, backend):
     """The sizes and postures of a sweep run with no MuJoCo warning (a warning fails a case) on the local pool, Ray

@@ -38,6 +38,7 @@ def test_impact_refuses_a_posture_whose_knee_does_not_meet_the_impactor(posture,
 
 @pytest.mark.parametrize("size, hip, add", [("f05", 60.0, 5.0), ("m95", 105.0, -10.0), ("f05", 105.0, 5.0),
                                             (None, 90.0, 0.0)])
+@pytest.mark.slow
 def test_grid_postures_fit(size, hip, add):
     o = ModelOptions(shells="none", occupant=occupant(size) if size else None)
     build(SledConfig(model=o, symmetric=True, duration=0.01, hip_flexion_deg=hip, hip_adduction_deg=add))

@@ -104,6 +104,7 @@ def twins(tmp_path_factory):
     return d
 
 
+@pytest.mark.slow
 def test_the_j211_twin_runs_the_same_crash_and_the_unmarked_one_is_refused(twins, capsys):
     assert (twins / "pos" / "channels.csv").read_bytes() == (twins / "neg" / "channels.csv").read_bytes()
     a, b = (json.loads((twins / k / "summary.json").read_text()) for k in ("pos", "neg"))

@@ -164,6 +164,7 @@ def frames_run(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_playback_refuses_stale_frames(frames_run, tmp_path, capsys):
     import shutil
 
@@ -193,6 +194,7 @@ def test_playback_of_damaged_files_is_a_one_line_error(frames_run, tmp_path, cap
         _one_line_error(capsys, "damaged")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("pulse", ["trapezoid:13.41:0.1:0.02:0.03", "csv"])
 def test_every_pulse_the_sled_runs_plays_back(tmp_path, capsys, pulse):
     if pulse == "csv":

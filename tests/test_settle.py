@@ -258,6 +258,7 @@ def test_sweep_records_the_settle_extension(tmp_path):
     assert rows["bflh"]["settle_max"] == 1.0 and rows["bflh"]["preload_drift_N_per_s"] is not None
 
 
+@pytest.mark.slow
 def test_an_extension_in_which_a_knee_reaches_its_plate_is_redone_at_dt(monkeypatch):
     # Semitendinosus alone keeps swinging the shank past the 0.3 s settle (measured: extended by 0.7 s); the knee
     # itself moves forward only in the first 50 ms (~3 mm as the thigh beds into the seat, walker knee), so no muscle

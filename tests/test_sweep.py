@@ -278,6 +278,7 @@ def test_cli_sweep_report(three, capsys):
 
 @pytest.mark.parametrize("path", sorted((Path(__file__).parents[1] / "examples" / "sweeps").glob("*.toml")),
                          ids=lambda p: p.name)
+@pytest.mark.slow
 def test_example_sweep_files_are_valid(path):
     """Every shipped example sweep parses, validates and names at least one case."""
     assert sweeps.load_sweep(path).count() >= 1

@@ -50,6 +50,7 @@ def _copy(src: Path, dst: Path) -> Path:
 
 # ---------------------------------------------------------------------------------------------- one spec a folder
 
+@pytest.mark.slow
 def test_a_second_spec_is_refused_and_extend_records_both(tmp_path, capsys):
     a, b = _spec(tmp_path), _spec(tmp_path, TINY + '\n[activation]\nsets = ["set1"]\nlevels = [0.5]\n', "b.toml")
     out = tmp_path / "mix"
@@ -96,6 +97,7 @@ def test_scenarios_hold_every_field_that_changes_a_result():
 
 # ------------------------------------------------------------------------------------------------- damaged files
 
+@pytest.mark.slow
 def test_a_truncated_channel_file_is_quarantined_and_its_case_rerun(reference, tmp_path, capsys):
     out = _copy(reference, tmp_path / "out")
     victim = sorted((out / "channels").glob("*.npz"))[1]

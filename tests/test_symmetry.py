@@ -65,6 +65,7 @@ def settled():
     return out
 
 
+@pytest.mark.slow
 def test_half_model_carries_half_the_occupant(settled):
     """At rest on the seat the restraints (seat, floor, toe pan, belts) hold the occupant's weight: all of it in the
     full model, half in the half model (which has half the mass)."""

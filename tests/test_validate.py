@@ -41,6 +41,7 @@ def published():
     return validation.load_published()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seated_only", [False, True])
 def test_geometry_matches_opensim_running_its_published_models(gm, published, seated_only):
     # Issue 14's tolerances against OpenSim 4.6 running Rajagopal2016.osim (gait2392 for the pectineus) unchanged:
@@ -73,6 +74,7 @@ def test_issue_14_cases_now_agree(gm, published):
         assert abs(length - pt.length) < 1e-3
 
 
+@pytest.mark.slow
 def test_lai_set_matches_opensim_lai_model(published):
     # Lai et al. 2017's high-flexion set against OpenSim running RajagopalLaiUhlrich2023.osim: every muscle within
     # tolerance over the seated range; over the full sweeps the misses are the quadriceps beyond 120 deg (the patella
