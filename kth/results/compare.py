@@ -24,6 +24,11 @@ def thesis_numbers() -> dict[str, float]:
     numbers["target_peak_N"] = float(load_foam_data()["bolsters"]["nb0221"]["target_femur_force_N"])
     return numbers
 
+def _n(x: float) -> str:
+    """A force rounded to the newton, without the "-0" of a small negative (a pre-load of -0.3 N is 0 N)."""
+    return f"{round(x) + 0:.0f}"
+
+
 def run_comparison(configs: Sequence[sled.SledConfig], out: Path,
                    progress: Callable[[str], Callable[[float], None]] | None = None) -> list[dict]:
     """Run every configuration, write each run's folder and the comparison plot and table, as one folder written whole
@@ -60,7 +65,7 @@ def _run_comparison(configs: Sequence[sled.SledConfig], out: Path,
                                   "hip_fracture_risk_r": [], "iihs_kth_l": [], "iihs_kth_r": []}
     lines = ["| activation | pre-load L / R [N] | pre-load above passive [N] | pre-load at the neck L [N] | "
              "peak midshaft L / R, CFC 600 [N] | time of peak L [ms] | first fracture [ms] (site) | "
-             "loading rate L, 10-90 % [N/ms] (rise [ms]) | impulse L [N s] | peak hip L / R, CFC 600 [N] | "
+             "loading rate L, steepest 0.4 ms [N/ms] (rise [ms]) | impulse L [N s] | peak hip L / R, CFC 600 [N] | "
              "hip fracture risk L / R [%] | IIHS KTH L / R |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     base = next((s["preload_N"]["l"] for s in summaries if s["settings"]["activation"] == "passive"), None)
@@ -89,10 +94,10 @@ def _run_comparison(configs: Sequence[sled.SledConfig], out: Path,
         rows["iihs_kth_r"].append(inj["r"]["iihs_kth_rating"])
         excess = f"{pre['l'] - base:+.0f}" if base is not None else "-"
         fracture = f"{1e3 * ff:.1f} ({s['first_fracture_site']})" if ff is not None else "none"
-        lines.append(f"| {a} | {pre['l']:.0f} / {pre['r']:.0f} | {excess} | {s['preload_neck_N']['l']:.0f} | "
+        lines.append(f"| {a} | {_n(pre['l'])} / {_n(pre['r'])} | {excess} | {s['preload_neck_N']['l']:.0f} | "
                      f"{pk['l_mid']:.0f} / {pk['r_mid']:.0f} | "
                      f"{1e3 * s['time_of_peak_s']['l_mid']:.1f} | {fracture} | "
-                     f"{shape['loading_rate_N_per_ms']:.0f} ({1e3 * shape['rise_time_10_90_s']:.1f}) | "
+                     f"{shape['loading_rate_N_per_ms']:.0f} ({1e3 * shape['rise_time_10_90_s']:.2f}) | "
                      f"{shape['impulse_Ns']:.0f} | {hip['l']['peak_cfc600_N']:.0f} / {hip['r']['peak_cfc600_N']:.0f} | "
                      f"{100 * hip['l']['hip_fracture_risk']:.0f} / {100 * hip['r']['hip_fracture_risk']:.0f} | "
                      f"{inj['l']['iihs_kth_rating'] or 'n/a'} / {inj['r']['iihs_kth_rating'] or 'n/a'} |")  # n/a: size
