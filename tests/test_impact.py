@@ -203,7 +203,8 @@ def test_cli_writes_the_files(tmp_path) -> None:
     rc = cli.main(["impact", "--speed", "4.3", "--shells", "none", "--settle", "0.05", "--duration", "0.03",
                    "--out", str(out)])
     assert rc == 0
-    assert {p.name for p in out.iterdir()} == {"channels.csv", "summary.json", impact_outputs.PLOT_FILE, "run.json"}
+    assert {p.name for p in out.iterdir()} == {"channels.csv", "summary.json", impact_outputs.PLOT_FILE, "isomme",
+                                               "run.json"}
     s = json.loads((out / "summary.json").read_text())
     assert s["settings"]["speed_mps"] == 4.3 and s["peak_force_N"] > 0
     header = (out / "channels.csv").read_text().splitlines()[0].split(",")

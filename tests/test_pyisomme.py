@@ -118,8 +118,9 @@ def test_isomme_round_trip_through_pyisomme(lab_run):
     run, ch, _, out = lab_run
     mine = sled_outputs.isomme_channels(run.t, ch)
     iso = Isomme().read(out / "isomme")
-    assert iso.test_number == "KTH0001"
-    assert iso.test_info.get("Title") == "kth sled KTH0001" and iso.test_info.get("Data format") == "ISO-MME"
+    number = sled_outputs.isomme_test_number(run.run_id)  # KTH + the run id's first 8 hex digits
+    assert iso.test_number == number
+    assert iso.test_info.get("Title") == f"kth sled {number}" and iso.test_info.get("Data format") == "ISO-MME"
     assert iso.test_info.get("Comments") == "MuJoCo KTH model (kth)"
     assert [c.code for c in iso.channels] == [c.iso_code for c in mine]
     for c, m in zip(iso.channels, mine):

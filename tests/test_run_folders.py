@@ -75,7 +75,9 @@ def test_every_file_of_a_sled_folder_carries_its_run_id(finished):
     assert set(marker["files"]) == {p.relative_to(finished).as_posix() for p in finished.rglob("*")
                                     if p.is_file() and p.name != run_folder.MARKER}
     assert _png_run_id(finished / "femur_axial_force.png") == rid == _png_run_id(finished / "femur_stress.png")
-    assert f"kth run id                  :{rid}" in (finished / "isomme" / "KTH0001.mme").read_text()
+    # the test number is the run's (KTH + the id's first 8 hex digits): unique per run
+    mme = finished / "isomme" / f"{sled_outputs.isomme_test_number(rid)}.mme"
+    assert f"kth run id                  :{rid}" in mme.read_text() and mme.stem == "KTH" + rid[:8].upper()
     assert playback.frames.frames_run_id(finished / playback.FRAMES_FILE) == rid
     # channels.csv keeps its format (the first line its header) and is tied to the run by its SHA-256.
     assert (finished / "channels.csv").read_text().split("\n", 1)[0].startswith("t_s,")
@@ -89,7 +91,8 @@ def test_a_rerun_into_a_run_folder_replaces_it_whole(runs, finished, tmp_path):
     assert rid == runs[1].run_id != runs[0].run_id
     assert sorted(p.name for p in d.iterdir()) == ["channels.csv", "femur_axial_force.png", "femur_stress.png",
                                                    "isomme", "run.json", "summary.json"]  # no old frames or report
-    assert _png_run_id(d / "femur_stress.png") == rid and rid in (d / "isomme" / "KTH0001.mme").read_text()
+    assert _png_run_id(d / "femur_stress.png") == rid
+    assert rid in (d / "isomme" / f"KTH{rid[:8].upper()}.mme").read_text()
     assert run_folder.check_run(d)["run_id"] == rid
     assert not list(tmp_path.glob(".run.kth-*"))  # no partial or old sibling left
 

@@ -34,7 +34,7 @@ from matplotlib.figure import Figure
 from kth.body.anatomy import SIDES
 from kth.body.knee_tissue import KneeTissue
 from kth.body.skeleton import SECTIONS
-from kth.results import criteria, j211, jsonio, run_folder
+from kth.results import criteria, isomme, j211, jsonio, occupant_criteria, run_folder, sled_outputs
 from kth.results.sled_outputs import CHANNEL_SIGNS
 from kth.results.tables import write_csv
 from kth.scenarios.impact import CONTACT_FORCE_N, KNEE_TISSUE, ImpactRun, impact_data
@@ -67,6 +67,8 @@ SIGN_CONVENTIONS = {
         "impactor_x_m": "the impactor slide's position along model +x (it approaches the knee along -x)",
     },
     PLOT_FILE: "compression positive (up)",
+    "isomme/": "SAE J211 (femur and impactor compression negative), stated in its .mme and in each channel's 'Sign "
+               "convention' line",
 }
 #: Why a summary value can be NaN (written as null).
 NULL_REASONS = {"time_to_peak_s": "no contact in the record", "loading_rate_N_per_ms": "no rise in the record",
@@ -215,6 +217,40 @@ def plot_force(path: Path, runs: Mapping[str, tuple[np.ndarray, Mapping[str, np.
     fig.savefig(path, dpi=90)
 
 
+#: The impact's ISO/TS 13499 channels beyond the femur and hip rows of the sled's export (sled_outputs._ISO_CHANNELS):
+#: the pendulum's load cell, 10IMPC000000FOX0/B: test object 1, position 0 and no dummy part, as the sled's channel;
+#: the code list has no pendulum-impactor location, so "IMPC" (impactor) is ours [A]; X: along the impactor's travel.
+IMPACTOR_CODE = {"0": "10IMPC000000FOX0", "B": "10IMPC000000FOXB"}
+
+
+def isomme_channels(t: np.ndarray, ch: Mapping[str, np.ndarray],
+                    dummy: str = isomme.HUMAN_50TH_MALE) -> list[isomme.Channel]:
+    """The channels of an impact run's ISO-MME export (raw and CFC 600, J211 signs as written): the impactor's load
+    cell, then per side the femur sections' axial forces and the hip joint force, coded as the sled's export codes
+    them (sled_outputs.coded_channels) with the occupant's human-model code ``dummy``."""
+    dt, t0 = float(np.median(np.diff(t))), float(t[0])
+    chans = [isomme.Channel(name="impactor load cell force" + (" CFC600" if f == "B" else ""), unit="N",
+                            sign="compression_positive", iso_code=code,
+                            values=np.asarray(ch["impactor_N" if f == "0" else "impactor_cfc600_N"]), dt=dt, t0=t0)
+             for f, code in IMPACTOR_CODE.items()]
+    rows = [r for r in sled_outputs._ISO_CHANNELS if r[0].startswith(("femur_{s}_mid_axial", "femur_{s}_neck_axial",
+                                                                       "hip_"))]
+    return chans + sled_outputs.coded_channels(rows, t, ch, dummy)
+
+
+def write_isomme_folder(directory: Path, t: np.ndarray, ch: Mapping[str, np.ndarray], summary: Mapping) -> None:
+    """ISO/TS 13499 export of an impact run (isomme_channels), its test number and header as the sled's
+    (sled_outputs.isomme_header), with the pendulum's speed (``Velocity test object 1``, m/s) and mass."""
+    size = occupant_criteria.settings_size(summary["settings"])
+    name = sled_outputs.isomme_test_number(summary["run_id"])
+    st = summary["settings"]
+    speed = f"{float(st['speed_mps']):g}"
+    extra = {"Velocity test object 1": speed, "kth impact speed [m/s]": speed,
+             "kth impactor mass [kg]": f"{float(st['mass_kg']):g}"}
+    isomme.write_isomme(directory, name, isomme_channels(t, ch, occupant_criteria.iso_dummy_code(size)),
+                        sled_outputs.isomme_header("impact", name, size, summary["run_id"], extra))
+
+
 def write_run(out: Path, run: ImpactRun, ch: Mapping[str, np.ndarray] | None = None,
               summary: dict | None = None) -> dict:
     """Write channels.csv, summary.json and the force-time plot (PLOT_FILE) of a run as one run folder ``out``
@@ -225,6 +261,7 @@ def write_run(out: Path, run: ImpactRun, ch: Mapping[str, np.ndarray] | None = N
 
     def write(d: Path) -> dict:
         write_csv(d / "channels.csv", {"t_s": run.t, **ch})
+        write_isomme_folder(d / "isomme", run.t, ch, s)
         (d / "summary.json").write_text(jsonio.dumps(s, reasons=NULL_REASONS))
         c = run.config
         plot_force(d / PLOT_FILE, {f"{c.speed:g} m/s": (run.t, ch)}, side=c.side,

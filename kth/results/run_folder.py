@@ -44,7 +44,7 @@ COMMANDS = {"sled": "kth sled", "impact": "kth impact", "compare": "kth compare"
 #: folder is another run's.
 OWN_FILES = {"sled": ("channels.csv", "summary.json", "femur_axial_force.png", "femur_stress.png", "isomme/",
                       "frames.npz"),
-             "impact": ("channels.csv", "summary.json", "impact_force.png"),
+             "impact": ("channels.csv", "summary.json", "impact_force.png", "isomme/"),
              "compare": ("comparison.md", "comparison.csv", "comparison.json", "comparison_femur_l_axial.png")}
 #: The PNG text chunk's key that carries the run id.
 PNG_KEY = "kth run id"
