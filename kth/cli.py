@@ -95,8 +95,9 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 
 def _cmd_control2(args: argparse.Namespace) -> int:
+    from kth import jsonio
     from kth.muscles.activation import parse_activation
-    from kth.results import jsonio, tables
+    from kth.results import tables
     from kth.scenarios import control2
     from kth.versions import versions
 

@@ -7,6 +7,7 @@ import pytest
 import trimesh
 
 from kth.body import anatomy
+from kth.body import meshes as meshes_module  # the fixture below is `meshes`
 from kth.errors import ConfigError
 
 # Reference facts (source beside each), typed here independently of skeleton.toml.
@@ -23,7 +24,7 @@ PATELLA_ROT_90 = -1.26379
 
 @pytest.fixture(scope="module")
 def meshes():
-    return anatomy.bone_meshes()
+    return meshes_module.bone_meshes()
 
 
 def test_neck_shaft_angle_and_anteversion():
@@ -136,7 +137,7 @@ def test_meshes_closed_and_sized(meshes):
 
 
 def test_write_meshes(tmp_path, meshes):
-    paths = anatomy.write_meshes(tmp_path / "assets")
+    paths = meshes_module.write_meshes(tmp_path / "assets")
     assert {p.stem for p in paths} == set(meshes)
     back = trimesh.load(paths[0], force="mesh")
     assert back.volume == pytest.approx(meshes[paths[0].stem].volume, rel=1e-5)

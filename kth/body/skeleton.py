@@ -11,6 +11,7 @@ import numpy.typing as npt
 
 from kth.body import anatomy
 from kth.body.anatomy import MIRROR, SIDES, mirror_axis, mirror_point, skeleton_data
+from kth.body.meshes import bone_meshes
 from kth.errors import ConfigError
 
 # OpenSim's y-up body frames in MuJoCo's z-up world: +90 deg about x (OpenSim x -> x, y -> z, z (right) -> -y).
@@ -270,7 +271,7 @@ def build_skeleton(
     site_cls.site.group = 4
     site_cls.site.size = [0.005, 0.005, 0.005]
     spec.add_material(name="kth_bone", rgba=_VISUAL_RGBA)
-    meshes = anatomy.bone_meshes()
+    meshes = bone_meshes()
     box, sphere, capsule = mujoco.mjtGeom.mjGEOM_BOX, mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_CAPSULE
 
     # Pelvis.

@@ -8,10 +8,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
 
-from kth.body.anatomy import SIDES
 from kth.data_files import load_toml
 from kth.errors import ConfigError
 from kth.muscles.architecture import THESIS_MUSCLES
+from kth.sides import SIDES
 
 
 @dataclass(frozen=True)

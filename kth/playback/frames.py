@@ -1,4 +1,4 @@
-"""Saving and loading a sled run's playback state: its frames, channels and the run folder."""
+"""Loading a sled run's playback state: its frames, channels and the run folder (kth.results.frames saves them)."""
 
 from __future__ import annotations
 
@@ -12,38 +12,12 @@ import numpy as np
 
 from kth.errors import ConfigError
 from kth.results import run_folder
+from kth.results.frames import _CH_PREFIX, _FRAME_KEYS, FRAMES_FILE, RUN_ID_KEY, save_frames
 from kth.scenarios.sled import SledConfig, SledModel, SledRun
 
-#: File of a run's saved playback state (``save_frames``) inside its run folder.
-FRAMES_FILE = "frames.npz"
-#: The key of the run id (kth.scenarios.sled.SledRun.run_id) in a frames file.
-RUN_ID_KEY = "run_id"
-_FRAME_KEYS = ("t", "qpos", "qvel", "act")
-_CH_PREFIX = "ch__"
-
-
-def save_frames(path: str | Path, run: SledRun) -> Path:
-    """Save a run's playback state and channels to an ``.npz`` (``t, qpos, qvel, act``, channels ``ch__<name>``).
-
-    Args:
-        path: Destination file, e.g. ``RUN_DIR/frames.npz`` (folder created if missing).
-        run: A run made with ``kth.scenarios.sled.run(sm, record_frames=N)``, N > 0.
-
-    Returns:
-        The path written.
-
-    Raises:
-        ConfigError: The run kept no frames (``frames``).
-    """
-    frames = _check_frames(run)
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    arrays = {k: np.asarray(frames[k]) for k in _FRAME_KEYS}
-    arrays[_CH_PREFIX + "t_s"] = np.asarray(run.t)
-    arrays.update({_CH_PREFIX + k: np.asarray(v) for k, v in run.channels.items()})
-    arrays[RUN_ID_KEY] = np.asarray(run.run_id)  # ties the frames to the run's summary.json
-    np.savez_compressed(p, **arrays)  # type: ignore[arg-type]  # numpy's stub: **kwds might fill allow_pickle
-    return p
+# save_frames is re-exported: the run folder's writer (kth.results.sled_outputs.write_run) saves the frames.
+__all__ = ["FRAMES_FILE", "RUN_ID_KEY", "config_from_settings", "frames_run_id", "load_frames", "load_run",
+           "save_frames"]
 
 
 def frames_run_id(path: str | Path) -> str | None:
@@ -158,14 +132,3 @@ def load_run(run_dir: str | Path) -> tuple[SledModel, SledRun]:
     raw = {k: v for k, v in ch.items() if "_cfc600_" not in k and not k.endswith("_stress_Pa")}
     run = SledRun(cfg, np.asarray(t, dtype=float), raw, {}, float(summary.get("wall_time_s", 0.0)), frames)
     return sm, run
-
-
-def _check_frames(run: SledRun) -> dict[str, np.ndarray]:
-    fr = run.frames
-    if not fr or len(np.asarray(fr.get("t", []))) == 0:
-        raise ConfigError("frames: the run kept no playback frames; run it with "
-                          "kth.scenarios.sled.run(sm, record_frames=N), N > 0 (kth sled --rerun-every)")
-    missing = [k for k in _FRAME_KEYS if k not in fr]
-    if missing:
-        raise ConfigError(f"frames: the run's frames lack {', '.join(missing)}")
-    return fr

@@ -11,7 +11,6 @@ import numpy as np
 import numpy.typing as npt
 
 from kth.body.anatomy import SIDES
-from kth.playback.frames import _check_frames
 from kth.playback.scene import (
     _BONE_RGBA,
     ARROW_M_PER_N,
@@ -26,6 +25,7 @@ from kth.playback.scene import (
     muscle_colors,
 )
 from kth.results import occupant_criteria
+from kth.results.frames import _check_frames
 from kth.scenarios.sled import SledModel, SledRun
 
 if TYPE_CHECKING:

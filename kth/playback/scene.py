@@ -9,12 +9,13 @@ import mujoco
 import numpy as np
 import trimesh
 
-from kth.body.anatomy import SIDES, bone_meshes
+from kth.body.anatomy import SIDES
+from kth.body.meshes import bone_meshes
 from kth.body.occupant import scale_of
 from kth.errors import ConfigError
 from kth.muscles.hill import HillParameters, thesis_tension
-from kth.playback.frames import _check_frames
 from kth.results import occupant_criteria
+from kth.results.frames import _check_frames
 from kth.scenarios.sled import SledModel, SledRun
 from kth.scenarios.sled.knee_foam import FACE_HALF, KneeFoamDriver
 from kth.scenarios.tissue_contact import TissueContactDriver

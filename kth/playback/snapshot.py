@@ -7,7 +7,6 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from kth.playback.frames import _check_frames
 from kth.playback.scene import (
     _BONE_RGBA,
     ARROW_M_PER_N,
@@ -19,6 +18,7 @@ from kth.playback.scene import (
     muscle_colors,
 )
 from kth.results import occupant_criteria
+from kth.results.frames import _check_frames
 from kth.scenarios.sled import SledModel, SledRun
 
 

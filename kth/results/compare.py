@@ -9,7 +9,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from kth.results import jsonio, occupant_criteria, run_folder, sled_outputs, tables
+from kth import jsonio
+from kth.results import occupant_criteria, run_folder, sled_outputs, tables
 from kth.scenarios import sled
 from kth.scenarios.sled.foam import load_foam_data
 

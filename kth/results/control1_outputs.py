@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from kth.results import jsonio, plots, tables
+from kth import jsonio
+from kth.results import plots, tables
 from kth.scenarios import control1
 from kth.versions import versions
 

@@ -15,7 +15,7 @@ from kth.data_files import load_toml
 from kth.errors import ConfigError
 
 # Sign convention of this module: femur axial force is COMPRESSION POSITIVE (N). ISO/SAE J211
-# data use compression negative; kth.results.isomme converts at the file boundary.
+# data use compression negative; kth.isomme converts at the file boundary.
 
 Dummy = Literal["hybrid3_50m", "hybrid3_05f"]
 Bone = Literal["femur", "pelvis"]

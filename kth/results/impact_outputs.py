@@ -31,13 +31,15 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from kth import isomme, jsonio
 from kth.body.anatomy import SIDES
 from kth.body.knee_tissue import KneeTissue
 from kth.body.skeleton import SECTIONS
-from kth.results import criteria, isomme, j211, jsonio, occupant_criteria, run_folder, sled_outputs
+from kth.results import criteria, j211, occupant_criteria, run_folder, sled_outputs
 from kth.results.sled_outputs import CHANNEL_SIGNS
 from kth.results.tables import write_csv
 from kth.scenarios.impact import CONTACT_FORCE_N, KNEE_TISSUE, ImpactRun, impact_data
+from kth.scenarios.run_id import run_id_of
 
 #: Filter class of every force channel of the impact run (see the module docstring) [A, as the sled's femur: SAE
 #: J211-1 Appendix C CFC 600 for femur forces [C]].
@@ -119,7 +121,7 @@ def summarize(run: ImpactRun, ch: Mapping[str, np.ndarray]) -> dict:
     f = ch["impactor_cfc600_N"]
     ip = int(np.argmax(np.where(after, f, -np.inf)))
     # The run's id (as a sled run's): ties the folder's files to this run (kth.results.run_folder).
-    out: dict = {"run_id": run_folder.run_id_of(run.config.to_dict(), t, run.channels),
+    out: dict = {"run_id": run_id_of(run.config.to_dict(), t, run.channels),
                  "settings": run.config.settings(), "wall_time_s": run.wall_s}
     out["peak_force_N"] = float(f[ip])
     out["time_of_peak_s"] = float(t[ip])

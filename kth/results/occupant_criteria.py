@@ -14,9 +14,10 @@ from typing import Any, cast
 
 import numpy as np
 
+from kth import isomme
 from kth.body.occupant import OCCUPANTS, Occupant, generic_stature_m, occupant
 from kth.errors import ConfigError
-from kth.results import criteria, isomme
+from kth.results import criteria
 
 #: The dummy each size stands for, in labels (kth/data/occupants.toml: the Hybrid III family's sizes).
 SIZE_TITLES = {"f05": "Hybrid III 5th percentile female", "m50": "Hybrid III 50th percentile male",
@@ -77,7 +78,7 @@ def fmvss208_dummy(size: str) -> criteria.Dummy | None:
 
 
 def iso_dummy_code(size: str) -> str:
-    """The ISO-MME fine location 3 (test-object type) of ``size`` (kth.results.isomme.HUMAN_MODEL_CODES)."""
+    """The ISO-MME fine location 3 (test-object type) of ``size`` (kth.isomme.HUMAN_MODEL_CODES)."""
     return isomme.HUMAN_MODEL_CODES[size]
 
 

@@ -25,11 +25,9 @@ import struct
 import sys
 import tempfile
 import zlib
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Any, TypeVar
-
-import numpy as np
+from typing import TypeVar
 
 from kth.errors import ConfigError
 
@@ -52,17 +50,6 @@ _PARTIAL = ".kth-partial-"
 _OLD = ".kth-old-"
 
 T = TypeVar("T")
-
-
-def run_id_of(config: Mapping[str, Any], t: np.ndarray, channels: Mapping[str, np.ndarray]) -> str:
-    """A run's identity: the first 16 hex digits of the SHA-256 of its settings (as JSON, keys sorted), its times and
-    its raw channels (in key order). Deterministic: the same run gives the same id."""
-    h = hashlib.sha256(json.dumps(dict(config), sort_keys=True).encode())
-    h.update(np.ascontiguousarray(t, dtype=np.float64).tobytes())
-    for k in sorted(channels):
-        h.update(k.encode())
-        h.update(np.ascontiguousarray(channels[k], dtype=np.float64).tobytes())
-    return h.hexdigest()[:16]
 
 
 def combined_id(run_ids: Iterable[str]) -> str:
@@ -239,9 +226,9 @@ def write_folder(out: str | Path, kind: str, write: Callable[[Path], T], *, run_
                 stamp_png(p, PNG_KEY, rid)
         files = {p.relative_to(tmp).as_posix(): {"bytes": p.stat().st_size, "sha256": sha256_file(p)}
                  for p in _files(tmp)}
-        import kth
+        from kth import __version__
 
-        marker = {"kind": kind, "run_id": rid, "kth": kth.__version__, "format": MARKER_FORMAT, "files": files}
+        marker = {"kind": kind, "run_id": rid, "kth": __version__, "format": MARKER_FORMAT, "files": files}
         (tmp / MARKER).write_text(json.dumps(marker, indent=1), encoding="utf-8")
         if out.exists():
             if not _exchange(tmp, out):  # two renames: between them out is absent, never half-written

@@ -9,17 +9,19 @@ from typing import Literal
 import numpy as np
 from matplotlib.figure import Figure
 
+from kth import isomme, jsonio
 from kth.body.anatomy import SIDES
 from kth.body.occupant import femur_section_scale
 from kth.body.skeleton import SECTIONS
-from kth.results import criteria, isomme, j211, jsonio, occupant_criteria, plots, run_folder
+from kth.results import criteria, j211, occupant_criteria, plots, run_folder
+from kth.results.frames import FRAMES_FILE, save_frames
 from kth.results.tables import write_csv
 from kth.scenarios.sled import DRIFT_WINDOW, PRELOAD_WINDOW, SledRun
 from kth.scenarios.sled.pulse import STANDARD_GRAVITY
 
 #: Section properties used for beam-theory stress at each cut (kth/data/criteria.toml).
 _SECTION_SITE: dict[str, Literal["midshaft", "neck"]] = {"neck": "neck", "mid": "midshaft"}
-#: Why a summary value can be NaN (written as null, kth.results.jsonio): the batched path records no restraint force.
+#: Why a summary value can be NaN (written as null, kth.jsonio): the batched path records no restraint force.
 NULL_REASONS = {"momentum_check.relative_error_x": "the batched path does not record the restraint impulse"}
 #: The sign of every column of a sled run's channels.csv, by column pattern: the file keeps its first line as the
 #: header its readers parse, so its signs are stated in summary.json (``SIGN_CONVENTIONS``).
@@ -383,7 +385,7 @@ def isomme_channels(t: np.ndarray, ch: Mapping[str, np.ndarray],
 
 
 def isomme_test_number(run_id: str) -> str:
-    """A run's ISO-MME test number: ``KTH`` and the first 8 hex digits of its run id (kth.results.run_folder.run_id_of),
+    """A run's ISO-MME test number: ``KTH`` and the first 8 hex digits of its run id (kth.scenarios.run_id.run_id_of),
     upper case; unique per run as the id is."""
     return "KTH" + run_id[:8].upper()
 
@@ -432,7 +434,7 @@ def write_isomme_folder(directory: Path, t: np.ndarray, ch: Mapping[str, np.ndar
 
 def write_run(out: Path, run: SledRun, *, test_name: str | None = None, frames: bool = False) -> dict:
     """Write channels.csv, summary.json, plots, the ISO-MME folder and, with ``frames``, the playback state
-    (frames.npz, kth.playback.save_frames) of a run, as one run folder written whole (kth.results.run_folder: a
+    (frames.npz, kth.results.frames.save_frames) of a run, as one run folder written whole (kth.results.run_folder: a
     folder of another kind is refused, one of a sled run replaced whole); returns the summary."""
 
     def write(d: Path) -> dict:
@@ -453,8 +455,6 @@ def write_run(out: Path, run: SledRun, *, test_name: str | None = None, frames: 
         rid = summary["run_id"]
         write_isomme_folder(d / "isomme", run.t, ch, test_name or isomme_test_number(rid), rid, size)
         if frames:
-            from kth.playback.frames import FRAMES_FILE, save_frames
-
             save_frames(d / FRAMES_FILE, run)
         return summary
 

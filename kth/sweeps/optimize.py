@@ -504,7 +504,7 @@ def _write_outputs(out: Path, spec: OptimizeSpec, best: Mapping | None, history:
                    refs: list[dict]) -> None:
     from matplotlib.figure import Figure
 
-    from kth.results import jsonio
+    from kth import jsonio
 
     # the optimum without its timing: the same search gives the same file, however often it was killed
     kept = {k: v for k, v in best.items() if k not in NONDETERMINISTIC} if best else None

@@ -14,10 +14,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from kth import jsonio
 from kth.body.anatomy import SIDES
 from kth.body.skeleton import SECTIONS
 from kth.errors import ConfigError
-from kth.results import jsonio
 from kth.sweeps.case import LEVEL_MUSCLES
 
 if TYPE_CHECKING:

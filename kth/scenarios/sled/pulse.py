@@ -437,7 +437,7 @@ def isomme_pulse(directory: str | Path) -> TabulatedPulse:
             ``ISOMME_CUT_FRACTION`` of the pulse before time zero or stops while it still acts (one line, naming
             the folder).
     """
-    from kth.results.isomme import read_isomme
+    from kth.isomme import read_isomme
 
     where = f"pulse isomme:{directory}"
     root = Path(directory)

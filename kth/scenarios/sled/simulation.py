@@ -19,6 +19,7 @@ from kth.body.skeleton import SECTIONS as CUTS
 from kth.body.skeleton import set_posture
 from kth.errors import SimulationError
 from kth.scenarios.divergence import StepGuard, check_health, step_recorded
+from kth.scenarios.run_id import run_id_of
 from kth.scenarios.seated import check_seated, seated_start
 from kth.scenarios.sled import foam, pedal, symmetry
 from kth.scenarios.sled.config import (
@@ -54,8 +55,6 @@ class SledRun:
         Deterministic (the same run gives the same id); summary.json and frames.npz both carry it, so that files
         of different runs left in one folder are told apart.
         """
-        from kth.results.run_folder import run_id_of
-
         return run_id_of(self.config.to_dict(), self.t, self.channels)
 
 
