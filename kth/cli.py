@@ -65,7 +65,7 @@ def _cmd_control1(args: argparse.Namespace) -> int:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    from kth.body import validation
+    from kth.validation import muscle_geometry as validation
 
     sets = tuple(args.set) if args.set else ("rajagopal2016", "thesis")
     paths.output_dir(args.out)
@@ -443,9 +443,9 @@ def _cmd_model(args: argparse.Namespace) -> int:
 
 
 def _cmd_mjcf(args: argparse.Namespace) -> int:
-    from kth.body import mjcf_export
+    from kth.scenarios.sled import mjcf
 
-    written = mjcf_export.write_mjcf(paths.output_dir(args.dir, "--dir"))
+    written = mjcf.write_mjcf(paths.output_dir(args.dir, "--dir"))
     print(f"wrote {len(written)} files under {args.dir}: " + ", ".join(p.name for p in written))
     return 0
 

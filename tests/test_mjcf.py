@@ -13,9 +13,10 @@ import trimesh
 from kth.body import mjcf_export
 from kth.cli import main
 from kth.scenarios.divergence import check_health
+from kth.scenarios.sled import mjcf as sled_mjcf
 
 MJCF = Path(__file__).resolve().parents[1] / "mjcf"
-XML_FILES = ["scene.xml", "kth.xml", mjcf_export.SLED_FILE]
+XML_FILES = ["scene.xml", "kth.xml", sled_mjcf.SLED_FILE]
 #: The sled's parts that kth.scenarios.sled.build adds around the occupant.
 SLED_GEOMS = {"seat_pan", "floor", "toe_pan", "seat_back", "bolster_r_face", "bolster_l_face", "upper_body"}
 
@@ -66,19 +67,19 @@ def test_readme_names_what_the_folder_holds():
 
 
 def test_committed_mjcf_is_not_stale():
-    stale = mjcf_export.stale_files(MJCF)
+    stale = sled_mjcf.stale_files(MJCF)
     assert stale == [], f"mjcf/ is stale ({stale}): regenerate with `kth mjcf`"
 
 
 @pytest.mark.slow
 def test_stale_files_sees_a_changed_mesh_and_an_orphan(tmp_path):
-    mjcf_export.write_mjcf(tmp_path)
+    sled_mjcf.write_mjcf(tmp_path)
     mesh = tmp_path / mjcf_export.MESH_DIR / "pelvis_bone.obj"
     mesh.write_bytes(mesh.read_bytes() + b"\n")
     orphan = tmp_path / mjcf_export.MESH_DIR / "old_bone.obj"
     orphan.write_text("v 0 0 0\n")
-    assert mjcf_export.stale_files(tmp_path) == ["meshes/pelvis_bone.obj", "meshes/old_bone.obj"]
-    mjcf_export.write_mjcf(tmp_path)  # regenerating fixes both
+    assert sled_mjcf.stale_files(tmp_path) == ["meshes/pelvis_bone.obj", "meshes/old_bone.obj"]
+    sled_mjcf.write_mjcf(tmp_path)  # regenerating fixes both
     assert not orphan.exists() and mesh.read_bytes() == (MJCF / "meshes/pelvis_bone.obj").read_bytes()
 
 
@@ -117,8 +118,8 @@ def test_mesh_files_compile_to_the_inline_vertex_numbers():
 
 
 def test_sled_scene_is_the_built_scene():
-    spec, sm = mjcf_export.sled_spec()
-    m = mujoco.MjModel.from_xml_path(str(MJCF / mjcf_export.SLED_FILE))
+    spec, sm = sled_mjcf.sled_spec()
+    m = mujoco.MjModel.from_xml_path(str(MJCF / sled_mjcf.SLED_FILE))
     assert SLED_GEOMS <= {m.geom(i).name for i in range(m.ngeom)}
     assert {"lap_belt", "torso_belt"} <= {m.tendon(i).name for i in range(m.ntendon)}
     assert {"bolster_r_crush", "bolster_l_crush"} <= {m.joint(i).name for i in range(m.njnt)}

@@ -13,9 +13,9 @@ from kth.body import model as km
 from kth.body import occupant as oc
 from kth.body.anatomy import skeleton_data
 from kth.body.skeleton import segment_masses
-from kth.body.validation import SEATED_POSTURE, GeometryModel, moment_arms_at
 from kth.errors import ConfigError
 from kth.muscles.hill import NATIVE_RANGE
+from kth.validation.muscle_geometry import SEATED_POSTURE, GeometryModel, moment_arms_at
 
 SIZES = ("f05", "m95")
 #: The KTH model's segments: pelvis and both legs (femur, patella, tibia, foot) of the generic subject [kg]

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from figures import assert_png_content, capture_figures, line, saved
 
-from kth.body import validation
 from kth.errors import ConfigError
+from kth.validation import muscle_geometry as validation
 
 
 @pytest.fixture(scope="module")

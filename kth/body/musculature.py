@@ -233,10 +233,10 @@ class MuscleLayout:
 #: Wrap cylinders whose paths must keep to one side: a sidesite in the cylinder's frame (unit direction from the axis,
 #: placed 10 mm outside the surface). KnExt_at_fem_r: anterior (+x), so the quadriceps stay in front of the femoral
 #: condyles. With quadrant "all" (shortest side, no sidesite) the quadriceps flip behind the condyles beyond ~125 deg
-#: knee flexion (moment arm -37 -> +13 mm, in OpenSim too: kth.body.validation). MuJoCo 4.0 snaps when an endpoint
-#: crosses the ray opposite the sidesite (docs/mujoco-notes.md, 'Wrap sidesites'): here posterior of the condyles, which
-#: neither the femur/pelvis origins (above the cylinder) nor the patella points (in front of and below it, 0-140 deg
-#: knee) ever reach.
+#: knee flexion (moment arm -37 -> +13 mm, in OpenSim too: kth.validation.muscle_geometry). MuJoCo 4.0 snaps when an
+#: endpoint crosses the ray opposite the sidesite (docs/mujoco-notes.md, 'Wrap sidesites'): here posterior of the
+#: condyles, which neither the femur/pelvis origins (above the cylinder) nor the patella points (in front of and below
+#: it, 0-140 deg knee) ever reach.
 #: Lai 2017's KnExtVL_at_fem_r (vastus lateralis, 1.7 mm posterior of KnExt_at_fem_r) guards the same span.
 WRAP_SIDESITES: dict[str, tuple[float, float, float]] = {"KnExt_at_fem_r": (1.0, 0.0, 0.0),
                                                          "KnExtVL_at_fem_r": (1.0, 0.0, 0.0)}
@@ -267,7 +267,7 @@ def add_muscle_paths(spec: mujoco.MjSpec, parameter_set: str = "thesis", *, lump
         if mp.wrap and mp.wrap in cyls:
             # OpenSim bodies, not kth's femur pieces: the vasti start on the shaft piece and cross the midshaft cut
             # between their first two (femur) points, which is not where they cross the knee (validation,
-            # kth.body.validation).
+            # kth.validation.muscle_geometry).
             wrap_after = next(i for i in range(len(mp.points) - 1) if mp.points[i].body != mp.points[i + 1].body)
             c = cyls[mp.wrap]
             gname = f"{mp.wrap.removesuffix('_r')}_{side}"
