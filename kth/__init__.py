@@ -5,8 +5,12 @@ The public API (each name is imported on first use, so ``import kth`` stays chea
 - the model: :func:`load_model` (an ``mujoco.MjModel``), :func:`load_physics` (a dm_control ``Physics``),
   :class:`ModelOptions`; occupant sizes: :class:`Occupant`, :func:`occupant`, :func:`custom_occupant`;
 - activation: :class:`ActivationSet`, :func:`activation_set`;
-- the sled test: :class:`SledConfig`, :func:`build_sled`, :func:`run_sled`, :class:`SledRun`;
-- results: :func:`filtered_channels`, :func:`summarize`, :func:`write_run`;
+- the front door (kth.api): :func:`run_sled_test` (a :class:`SledResult`), :func:`run_impact` (an
+  :class:`ImpactResult`), :func:`run_comparison`; each builds, runs, summarises and, given ``out``, writes the folder;
+- the sled test: :class:`SledConfig`, :func:`build_sled`, :func:`run_sled`, :class:`SledRun`, :class:`SledEnv` (as a
+  ``dm_env`` environment); the knee impact: :class:`ImpactConfig`;
+- the sled's results (kth.results.sled_outputs, under the generic names they always had; run_sled_test gives all
+  three): :func:`filtered_channels`, :func:`summarize`, :func:`write_run`;
 - sweeps: :func:`load_sweep`, :func:`run_sweep`, :func:`read_results`;
 - errors: :class:`KthError`, :class:`ConfigError`, :class:`SimulationError`.
 """
@@ -36,6 +40,13 @@ _EXPORTS: dict[str, tuple[str, str]] = {
     "SledRun": ("kth.scenarios.sled", "SledRun"),
     "build_sled": ("kth.scenarios.sled", "build"),
     "run_sled": ("kth.scenarios.sled", "run"),
+    "SledEnv": ("kth.env", "SledEnv"),
+    "ImpactConfig": ("kth.scenarios.impact", "ImpactConfig"),
+    "run_sled_test": ("kth.api", "run_sled_test"),
+    "SledResult": ("kth.api", "SledResult"),
+    "run_impact": ("kth.api", "run_impact"),
+    "ImpactResult": ("kth.api", "ImpactResult"),
+    "run_comparison": ("kth.api", "run_comparison"),
     "filtered_channels": ("kth.results.sled_outputs", "filtered_channels"),
     "summarize": ("kth.results.sled_outputs", "summarize"),
     "write_run": ("kth.results.sled_outputs", "write_run"),
@@ -50,11 +61,14 @@ _EXPORTS: dict[str, tuple[str, str]] = {
 __all__ = ["__version__", *_EXPORTS]
 
 if TYPE_CHECKING:
+    from kth.api import ImpactResult, SledResult, run_comparison, run_impact, run_sled_test
     from kth.body.model import ModelOptions, load_model, load_physics
     from kth.body.occupant import Occupant, custom_occupant, occupant
+    from kth.env import SledEnv
     from kth.errors import ConfigError, KthError, SimulationError
     from kth.muscles.activation_sets import ActivationSet, activation_set
     from kth.results.sled_outputs import filtered_channels, summarize, write_run
+    from kth.scenarios.impact import ImpactConfig
     from kth.scenarios.sled import SledConfig, SledRun
     from kth.scenarios.sled import build as build_sled
     from kth.scenarios.sled import run as run_sled

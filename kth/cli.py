@@ -192,7 +192,8 @@ def _progress(label: str):
 
 
 def _cmd_sled(args: argparse.Namespace) -> int:
-    from kth.results import run_folder, sled_outputs
+    from kth import api
+    from kth.results import run_folder
     from kth.scenarios import sled
 
     config = _sled_config(args, args.activation)  # validates everything before anything runs or is written
@@ -204,10 +205,9 @@ def _cmd_sled(args: argparse.Namespace) -> int:
     out = run_folder.check_out(args.out, "sled")
     if args.rerun:
         paths.output_file(args.rerun, "--rerun")
-    sm = sled.build(config)
-    run = sled.run(sm, progress=_progress(config.activation_set().name),
-                   record_frames=args.rerun_every if keep_frames else 0)
-    summary = sled_outputs.write_run(out, run, frames=keep_frames)  # frames.npz inside the folder written whole
+    res = api.run_sled_test(config, out, progress=_progress(config.activation_set().name),
+                            record_frames=args.rerun_every if keep_frames else 0)  # frames.npz inside the folder
+    sm, run, summary = res.model, res.run, res.summary
     if keep_frames:
         from kth import playback
 
@@ -231,6 +231,7 @@ def _cmd_sled(args: argparse.Namespace) -> int:
 
 
 def _cmd_impact(args: argparse.Namespace) -> int:
+    from kth import api
     from kth.body.model import ModelOptions
     from kth.results import impact_outputs, run_folder
     from kth.scenarios import impact
@@ -242,8 +243,8 @@ def _cmd_impact(args: argparse.Namespace) -> int:
                                  model=ModelOptions(shells=args.shells, occupant=_subject(args)), settle=args.settle,
                                  duration=args.duration, seat_back=not args.no_seat_back, **_posture(args))
     out = run_folder.check_out(args.out, "impact")
-    res = impact.run_impact(config)
-    s = impact_outputs.write_run(out, res.run, res.channels, res.summary)
+    res = api.run_impact(config, out)
+    s = res.summary
     print(f"peak {s['peak_force_N']:.0f} N, time to peak {1e3 * s['time_to_peak_s']:.2f} ms, loading rate "
           f"{s['loading_rate_N_per_ms']:.0f} N/ms, impulse {s['impulse_Ns']:.1f} N s (CFC 600); femur_{args.side} "
           f"midshaft {s['femur_peak_axial_N'][args.side + '_mid']:.0f} N; wall {res.run.wall_s:.1f} s")
@@ -284,8 +285,9 @@ def _cmd_playback(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
+    from kth import api
     from kth.muscles.activation_sets import THESIS_SETS
-    from kth.results import compare, run_folder
+    from kth.results import run_folder
 
     if args.sets is None:
         sets = list(THESIS_SETS)
@@ -298,7 +300,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         if twice:
             raise KthError(f"--sets: {', '.join(twice)} given more than once")
     configs = [_sled_config(args, s) for s in sets]  # all validated before the first run
-    compare.run_comparison(configs, run_folder.check_out(args.out, "compare"), progress=_progress)
+    api.run_comparison(configs, run_folder.check_out(args.out, "compare"), progress=_progress)
     return 0
 
 

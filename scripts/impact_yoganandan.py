@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import argparse
 
-from kth import paths
+from kth import api, paths
 from kth.results import impact_outputs
 from kth.scenarios import impact
 
@@ -36,7 +36,7 @@ if __name__ == "__main__":
     print("contact  speed  peak_N  time_to_peak_ms  loading_rate_N_per_ms  impulse_Ns  contact_ms  femur_mid_N  hip_N  "
           "pad_crush_mm  pad_densified  tissue_mm  tissue_to_bone")
     for c in configs:
-        r = impact.run_impact(c)
+        r = api.run_impact(c)
         s = r.summary
         runs[f"{c.knee_contact} {c.speed:g} m/s"] = (r.run.t, r.channels)
         print(f"{c.knee_contact:7s}  {c.speed:5.1f}  {s['peak_force_N']:6.0f}  {1e3 * s['time_to_peak_s']:15.2f}  "

@@ -5,11 +5,11 @@ Same as `kth compare --out results/nb0221`. Edit the configurations below to try
 
 from pathlib import Path
 
+from kth import api
 from kth.body.model import ModelOptions
 from kth.muscles.activation_sets import THESIS_SETS
-from kth.results import compare
 from kth.scenarios.sled import SledConfig
 
 if __name__ == "__main__":
     configs = [SledConfig(preset="nb0221", activation=a, model=ModelOptions()) for a in THESIS_SETS]
-    compare.run_comparison(configs, Path("results/nb0221"))
+    api.run_comparison(configs, Path("results/nb0221"))

@@ -5,6 +5,7 @@ import csv
 import pytest
 from figures import assert_png_content
 
+from kth import api
 from kth.body.model import ModelOptions
 from kth.results import compare
 from kth.scenarios.sled import SledConfig
@@ -14,7 +15,7 @@ from kth.scenarios.sled import SledConfig
 def test_comparison_writes_runs_table_and_plot(tmp_path):
     configs = [SledConfig(activation=a, model=ModelOptions(shells="none"), settle=0.03, duration=0.02)
                for a in ("passive", "set1")]
-    summaries = compare.run_comparison(configs, tmp_path)
+    summaries = api.run_comparison(configs, tmp_path)
     for a in ("passive", "set1"):
         assert (tmp_path / a / "summary.json").is_file() and (tmp_path / a / "channels.csv").is_file()
     assert_png_content(tmp_path / "comparison_femur_l_axial.png")

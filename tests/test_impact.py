@@ -1,4 +1,4 @@
-"""The knee-impact scene (kth.scenarios.impact, kth.results.impact_outputs, ``kth impact``)."""
+"""The knee-impact scene (kth.scenarios.impact, kth.results.impact_outputs, kth.api.run_impact, ``kth impact``)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from kth import cli
+from kth import api, cli
 from kth.body.knee_tissue import KneeTissue
 from kth.body.model import ModelOptions
 from kth.errors import ConfigError
@@ -21,15 +21,15 @@ QUICK: dict[str, Any] = {"model": ModelOptions(shells="none"), "settle": 0.05, "
 
 
 @pytest.fixture(scope="module")
-def padded() -> impact.ImpactResult:
+def padded() -> api.ImpactResult:
     """The default knee contact (the knee's soft tissue in series with the default pad)."""
-    return impact.run_impact(impact.ImpactConfig(speed=4.3, **QUICK))
+    return api.run_impact(impact.ImpactConfig(speed=4.3, **QUICK))
 
 
 @pytest.fixture(scope="module")
-def boxed() -> impact.ImpactResult:
+def boxed() -> api.ImpactResult:
     """The rigid knee box on the default pad."""
-    return impact.run_impact(impact.ImpactConfig(speed=4.3, knee_contact="box", **QUICK))
+    return api.run_impact(impact.ImpactConfig(speed=4.3, knee_contact="box", **QUICK))
 
 
 @pytest.mark.parametrize("field, kwargs", [
@@ -76,7 +76,7 @@ def test_energy_balance(result: str, request: pytest.FixtureRequest) -> None:
     assert e["relative_error"] < 0.01
 
 
-def test_pad_work_matches_the_foam_law(padded: impact.ImpactResult) -> None:
+def test_pad_work_matches_the_foam_law(padded: api.ImpactResult) -> None:
     """Up to the largest crush the pad is loaded monotonically: the work into it equals the foam law's closed-form
     loading work at that crush (kth.scenarios.sled.foam.FoamLaw.loading_work), within 1 %."""
     r = padded.run
@@ -88,7 +88,7 @@ def test_pad_work_matches_the_foam_law(padded: impact.ImpactResult) -> None:
 
 
 def test_rigid_face_energy_balance() -> None:
-    s = impact.run_impact(impact.ImpactConfig(speed=4.3, pad="rigid", **QUICK)).summary
+    s = api.run_impact(impact.ImpactConfig(speed=4.3, pad="rigid", **QUICK)).summary
     assert s["energy_check"]["work_on_pad_J"] == 0.0
     assert s["energy_check"]["relative_error"] < 0.01
 
@@ -104,12 +104,12 @@ def test_knee_contact_plugs_in(monkeypatch) -> None:
 
     monkeypatch.setitem(impact.KNEE_CONTACTS, "test", builder)
     c = impact.ImpactConfig(speed=4.3, knee_contact="test", **QUICK)
-    r = impact.run_impact(c)
+    r = api.run_impact(c)
     assert len(calls) == round((c.settle_s + c.duration_s) / c.model.timestep) + 1
     assert r.summary["peak_force_N"] > 1000.0
 
 
-def test_tissue_runs_without_warnings(padded: impact.ImpactResult) -> None:
+def test_tissue_runs_without_warnings(padded: api.ImpactResult) -> None:
     """The default knee contact is the tissue: at 4.3 m/s it runs with no MuJoCo warning (the run raises on any),
     the skin meets the face first (first contact within the 2 mm gap's 0.5 ms), the tissue is compressed but not
     through to the bone (the law's bone contact, 7.2 mm, and MuJoCo's rigid stop stay idle), and it carries the whole
@@ -122,13 +122,13 @@ def test_tissue_runs_without_warnings(padded: impact.ImpactResult) -> None:
     assert np.array_equal(ch["contact_N"], ch["tissue_N"])
 
 
-def test_box_has_no_tissue(boxed: impact.ImpactResult) -> None:
+def test_box_has_no_tissue(boxed: api.ImpactResult) -> None:
     s, ch = boxed.summary, boxed.channels
     assert s["max_tissue_compression_m"] == 0.0 and not np.any(ch["tissue_N"])
     assert s["peak_rigid_contact_N"] == pytest.approx(float(ch["contact_N"][boxed.run.t >= 0].max()), rel=1e-12)
 
 
-def test_load_cell_follows_the_tissue_law(padded: impact.ImpactResult) -> None:
+def test_load_cell_follows_the_tissue_law(padded: api.ImpactResult) -> None:
     """An independent check of the coupling: at the tissue's largest compression the pendulum's load cell (MuJoCo's
     force sensor behind the pad plate) reads the tissue law (kth.body.knee_tissue, Hunt-Crossley) at that compression
     and rate, within 0.5 % (measured 0.14 %: the 0.19 kg plate's inertia). The law is evaluated where the step's
@@ -144,7 +144,7 @@ def test_load_cell_follows_the_tissue_law(padded: impact.ImpactResult) -> None:
     assert abs(ch["impactor_N"][i] / KneeTissue.load().force(float(x[i]), 0.0) - 1.0) > 0.01
 
 
-def test_tissue_softens_the_knee(padded: impact.ImpactResult, boxed: impact.ImpactResult) -> None:
+def test_tissue_softens_the_knee(padded: api.ImpactResult, boxed: api.ImpactResult) -> None:
     """The tissue in series with the pad: a lower peak and loading rate than the rigid box (8.1 against 11.2 kN,
     13,035 against 14,450 N/ms at 4.3 m/s, measured: the steepest 0.4 ms, the pad's elastic onset, softened by the
     tissue in series), less pad crush, and the tissue takes work from the pendulum."""
@@ -155,15 +155,15 @@ def test_tissue_softens_the_knee(padded: impact.ImpactResult, boxed: impact.Impa
     assert st["energy_check"]["work_on_knee_J"] > 2.0 * sb["energy_check"]["work_on_knee_J"]
 
 
-def test_deterministic(padded: impact.ImpactResult) -> None:
-    again = impact.run_impact(impact.ImpactConfig(speed=4.3, **QUICK))
+def test_deterministic(padded: api.ImpactResult) -> None:
+    again = api.run_impact(impact.ImpactConfig(speed=4.3, **QUICK))
     assert again.channels.keys() == padded.channels.keys()
     for k, v in padded.channels.items():
         assert np.array_equal(v, again.channels[k]), k
     assert np.array_equal(again.run.t, padded.run.t)
 
 
-def test_summary_definitions(padded: impact.ImpactResult) -> None:
+def test_summary_definitions(padded: api.ImpactResult) -> None:
     s, t, ch = padded.summary, padded.run.t, padded.channels
     i0 = int(np.flatnonzero(ch["contact_N"] > impact.CONTACT_FORCE_N)[0])
     assert s["first_contact_s"] == t[i0] and 0.0 < s["first_contact_s"] < 0.002
@@ -238,7 +238,7 @@ def test_yoganandan_speeds_run_without_warnings(speed: float, knee_contact: str)
     warning (the run raises on any), the energy closes, the pad-knee contact ends within the record, and the raw load
     cell never reads tension (the pad's face is held at its foam's permanent set: before, -8.1 kN for one step at
     7.6 m/s when the plate struck the crush limit)."""
-    r = impact.run_impact(impact.ImpactConfig(mass=23.4, speed=speed, knee_contact=knee_contact))
+    r = api.run_impact(impact.ImpactConfig(mass=23.4, speed=speed, knee_contact=knee_contact))
     s = r.summary
     assert r.run.channels["impactor_N"].min() > -1e-6
     assert s["mujoco_warnings"] == []

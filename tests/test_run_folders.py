@@ -102,7 +102,7 @@ def test_impact_into_a_sled_folder_is_refused_before_the_simulation(finished, tm
 
     d = _copy(finished, tmp_path / "run")
     before = {p: p.read_bytes() for p in d.rglob("*") if p.is_file()}
-    monkeypatch.setattr(impact, "run_impact", lambda *a, **k: pytest.fail("simulated before refusing --out"))
+    monkeypatch.setattr(impact, "run", lambda *a, **k: pytest.fail("simulated before refusing --out"))
     assert main(["impact", *IMPACT, "--out", str(d)]) == 2
     _one_line(capsys, "--out", str(d), "kth sled folder")
     assert {p: p.read_bytes() for p in d.rglob("*") if p.is_file()} == before
@@ -112,7 +112,7 @@ def test_impact_into_a_sled_folder_is_refused_before_the_simulation(finished, tm
 def test_an_out_that_cannot_be_written_is_refused_before_the_simulation(command, capsys, monkeypatch):
     from kth.scenarios import impact
 
-    monkeypatch.setattr(impact, "run_impact", lambda *a, **k: pytest.fail("simulated before refusing --out"))
+    monkeypatch.setattr(impact, "run", lambda *a, **k: pytest.fail("simulated before refusing --out"))
     monkeypatch.setattr(sled, "run", lambda *a, **k: pytest.fail("simulated before refusing --out"))
     assert main([*command, "--out", "/proc/kth-x"]) == 2
     _one_line(capsys, "--out", "/proc/kth-x")

@@ -8,7 +8,7 @@ import json
 import mujoco
 import pytest
 
-from kth import cli
+from kth import api, cli
 from kth.body.model import ModelOptions
 from kth.body.skeleton import set_posture
 from kth.errors import UnseatedError
@@ -63,5 +63,5 @@ def test_an_unseatable_impact_settle_fails_before_the_release(monkeypatch, adduc
 
     monkeypatch.setattr(impact, "_check_posture", lambda *a, **k: None)  # the scene's start check left out
     with pytest.raises(UnseatedError, match="the settle ended in no seated state") as e:
-        impact.run_impact(impact.ImpactConfig(model=RIGID, hip_adduction_deg=adduction))
+        api.run_impact(impact.ImpactConfig(model=RIGID, hip_adduction_deg=adduction))
     assert says in str(e.value)

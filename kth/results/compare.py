@@ -1,17 +1,19 @@
-"""The NB0221 comparison: passive muscles against the thesis's active sets 1-3 (thesis 7.3-7.4, Fig. 7.14)."""
+"""The NB0221 comparison's table and plot: passive muscles against the thesis's active sets 1-3 (thesis 7.3-7.4,
+Fig. 7.14). kth.api.run_comparison runs the sets and writes the folder."""
 
 from __future__ import annotations
 
 import functools
 import tomllib
-from collections.abc import Callable, Sequence
+from collections.abc import Mapping, Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from kth import jsonio
-from kth.results import occupant_criteria, run_folder, sled_outputs, tables
-from kth.scenarios import sled
+from kth.results import occupant_criteria, sled_outputs, tables
 from kth.scenarios.sled.foam import load_foam_data
 
 
@@ -30,29 +32,11 @@ def _n(x: float) -> str:
     return f"{round(x) + 0:.0f}"
 
 
-def run_comparison(configs: Sequence[sled.SledConfig], out: Path,
-                   progress: Callable[[str], Callable[[float], None]] | None = None) -> list[dict]:
-    """Run every configuration, write each run's folder and the comparison plot and table, as one folder written whole
-    (kth.results.run_folder, kind compare; each run's folder a sled run folder in it); returns summaries."""
-    summaries = run_folder.write_folder(out, "compare", lambda d: _run_comparison(configs, d, progress),
-                                        run_id=lambda runs: run_folder.combined_id([s["run_id"] for s in runs]))
-    print(f"wrote {out}/comparison.md, comparison.csv, comparison_femur_l_axial.png and one folder per set")
-    return summaries
-
-
-def _run_comparison(configs: Sequence[sled.SledConfig], out: Path,
-                    progress: Callable[[str], Callable[[float], None]] | None) -> list[dict]:
-    summaries, curves = [], {}
-    for cfg in configs:
-        name = cfg.activation_set().name
-        sm = sled.build(cfg)
-        run = sled.run(sm, progress=progress(name) if progress else None)
-        if progress:
-            print()
-        summary = sled_outputs.write_run(out / name, run)
-        ch = sled_outputs.filtered_channels(run)
-        curves[name] = (run.t, ch)
-        summaries.append(summary)
+def write_comparison(out: Path, summaries: Sequence[dict],
+                     curves: Mapping[str, tuple[np.ndarray, Mapping[str, np.ndarray]]]) -> str:
+    """Write the comparison of finished sled runs into ``out``: the left femur's axial force of every run in one plot,
+    the table as Markdown (returned), JSON and CSV. ``summaries``: the runs' summaries in order; ``curves``: each run's
+    time and CFC-filtered channels by its activation set's name. kth.api.run_comparison runs the sets."""
     size = summaries[0]["criteria"]["size"]  # one occupant, posture, bolster and feet for every set
     sled_outputs.plot_axial(out / "comparison_femur_l_axial.png", curves, side="l", size=size,
                             protocol=occupant_criteria.plotted_protocol(size),
@@ -110,5 +94,4 @@ def _run_comparison(configs: Sequence[sled.SledConfig], out: Path,
     (out / "comparison.md").write_text(table)
     (out / "comparison.json").write_text(jsonio.dumps({"runs": summaries, "thesis": thesis}))
     tables.write_rows(out / "comparison.csv", list(rows), zip(*rows.values()))
-    print(table)
-    return summaries
+    return table

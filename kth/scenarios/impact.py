@@ -703,26 +703,3 @@ def _contact_generalized(model: mujoco.MjModel, data: mujoco.MjData, geom: int, 
         mujoco.mj_jac(model, data, jac, None, c.pos, int(model.geom_bodyid[geom]))
         total += float(jac[:, dof] @ f)
     return total
-
-
-@dataclass
-class ImpactResult:
-    """A run with its CFC 600 channels and summary (kth.results.impact_outputs)."""
-
-    run: ImpactRun
-    channels: dict[str, np.ndarray]
-    summary: dict
-
-
-def run_impact(config: ImpactConfig) -> ImpactResult:
-    """Build, run and summarise one knee impact (the Python API of ``kth impact``); writes nothing.
-
-    Raises:
-        ConfigError: bad input (before anything runs).
-        SimulationError: the run diverged or MuJoCo warned.
-    """
-    from kth.results import impact_outputs
-
-    r = run(build(config))
-    ch = impact_outputs.filtered_channels(r)
-    return ImpactResult(r, ch, impact_outputs.summarize(r, ch))
