@@ -258,7 +258,23 @@ def _cmd_impact(args: argparse.Namespace) -> int:
         print(f"warning: the contact had not ended when the record did (--duration {config.duration_s:g} s): the "
               "impulse and contact duration are cut off; a longer --duration records the whole contact",
               file=sys.stderr)
-    print(f"wrote {out}/channels.csv, summary.json, {impact_outputs.PLOT_FILE}")
+    print(f"wrote {out}/channels.csv, summary.json, {impact_outputs.PLOT_FILE}, isomme/")
+    return 0
+
+
+def _cmd_compare_test(args: argparse.Namespace) -> int:
+    from kth.results import rating
+
+    run = rating.read_side(args.run_dir, "RUN_DIR")
+    test = rating.read_side(args.test, "TEST")
+    paths.output_dir(args.out)  # checked before the ratings (the package's first one compiles its DTW: seconds)
+    c = rating.compare(run, test, align=args.align, threshold=args.threshold, start=args.start, end=args.end,
+                       ignore_dummy=args.ignore_dummy)
+    written = rating.write_outputs(args.out, c)
+    print(f"run {run.label} against test {test.label}: {len(c.rated)} channel(s) rated with ISO/TS 18571 "
+          f"({c.package}), align {c.align}")
+    sys.stdout.write(rating.table(c))
+    print(f"wrote {', '.join(str(p) for p in written)}")
     return 0
 
 
@@ -540,6 +556,23 @@ def build_parser() -> argparse.ArgumentParser:
     _add_subject_options(p)
     p.add_argument("--out", default="results/impact", help="output folder")
     p.set_defaults(func=_cmd_impact)
+
+    p = sub.add_parser("compare-test", help="rate a kth run against a measured test (ISO-MME or CSV) with ISO/TS 18571")
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a kth sled or impact run folder (its isomme/), or an ISO-MME "
+                                                      "folder")
+    p.add_argument("test", metavar="TEST", help="the test: an ISO-MME folder, a kth run folder, or a CSV (t_s,<ISO "
+                                                "code>,...; units in a second row or as CODE [unit]; SAE J211 sign)")
+    p.add_argument("--out", default="results/compare_test", help="folder for rating.csv, rating.json, compare_test.png")
+    p.add_argument("--align", default="zero", choices=["zero", "first-contact"],
+                   help="zero: both at their own t = 0 (ISO-MME time of first sample axis) | first-contact: the run's "
+                        "channel shifted so its first crossing of --threshold x its peak falls on the test's")
+    p.add_argument("--threshold", type=float, default=0.1,
+                   help="first-contact threshold, a fraction of each channel's peak |value| (default 0.1)")
+    p.add_argument("--start", type=float, help="rate from this time [s] on (default: where both channels start)")
+    p.add_argument("--end", type=float, help="rate up to this time [s] (default: where the first channel ends)")
+    p.add_argument("--ignore-dummy", action="store_true",
+                   help="match codes without fine location 3 (the dummy type): kth's VH against a test's H3")
+    p.set_defaults(func=_cmd_compare_test)
 
     p = sub.add_parser("playback", help="write a rerun recording (.rrd) of a finished sled run from its frames")
     p.add_argument("run_dir", help="a kth sled output folder with summary.json and frames.npz")
