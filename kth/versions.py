@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import mujoco
 
-import kth
+from kth import __version__  # the root, which Python has run before this module
 
 
 def versions() -> dict[str, str]:
     """``{"kth": ..., "mujoco": ...}``: the model's and the physics engine's versions for an output's provenance."""
-    return {"kth": kth.__version__, "mujoco": mujoco.__version__}
+    return {"kth": __version__, "mujoco": mujoco.__version__}
