@@ -267,7 +267,7 @@ def _cmd_compare_test(args: argparse.Namespace) -> int:
 
     run = rating.read_side(args.run_dir, "RUN_DIR")
     test = rating.read_side(args.test, "TEST")
-    paths.output_dir(args.out)  # checked before the ratings (the package's first one compiles its DTW: seconds)
+    rating.check_out(args.out)  # before the ratings (the package's first one compiles its DTW: seconds)
     c = rating.compare(run, test, align=args.align, threshold=args.threshold, start=args.start, end=args.end,
                        ignore_dummy=args.ignore_dummy)
     written = rating.write_outputs(args.out, c)

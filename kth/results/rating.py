@@ -451,17 +451,24 @@ def plot(path: Path, c: Comparison) -> None:
     fig.savefig(path, dpi=90)
 
 
-def write_outputs(out: str | Path, c: Comparison, field_name: str = "--out") -> list[Path]:
-    """Write rating.csv, rating.json and compare_test.png into ``out`` (not a kth run folder: it would mix)."""
+def check_out(out: str | Path, field_name: str = "--out") -> Path:
+    """The folder the rating will be written into, checked first: writable, and not a kth run folder (it would mix)."""
     from kth import paths
     from kth.results import run_folder
-    from kth.results.tables import write_rows
 
     d = paths.output_dir(out, field_name)
     kind = run_folder.kind_of(d) if d.is_dir() else None
     if kind is not None:
         raise ConfigError(f"{field_name}: {d} is a {run_folder.COMMANDS[kind]} folder; name another folder for the "
                           "rating")
+    return d
+
+
+def write_outputs(out: str | Path, c: Comparison, field_name: str = "--out") -> list[Path]:
+    """Write rating.csv, rating.json and compare_test.png into ``out`` (check_out)."""
+    from kth.results.tables import write_rows
+
+    d = check_out(out, field_name)
     d.mkdir(parents=True, exist_ok=True)
     header = ["code", "run_code", "unit", "t_start_s", "t_end_s", "samples", "run_shift_s", *SCORES]
     write_rows(d / "rating.csv", header, ([r.code, r.run_code, r.unit, repr(r.t_start_s), repr(r.t_end_s), r.samples,
