@@ -204,6 +204,19 @@ def test_sled_export_in_g_with_its_test_number(tmp_path):
     assert dv == pytest.approx(20 * 9.80665 * 0.0199, abs=1e-4)
 
 
+def test_a_sled_run_against_its_own_export_rates_one(tmp_path):
+    """kth sled's ISO-MME folder (23 channels, the sled's acceleration in g) read as the test: every channel 1.0."""
+    run = tmp_path / "sled"
+    assert cli.main(["sled", "--shells", "none", "--settle", "0.05", "--duration", "0.05", "--out", str(run)]) == 0
+    rid = json.loads((run / "summary.json").read_text())["run_id"]
+    test = isomme.read_isomme(run / "isomme")
+    assert test.test_name == f"KTH{rid[:8].upper()}" and test.channel("10SLED000000ACX0").unit == "g"
+    assert float(test.header["kth sled delta-v over the record [m/s]"]) > 0
+    c = rating.compare(rating.read_side(run, "RUN_DIR"), rating.read_side(run / "isomme", "TEST"))
+    assert len(c.rated) == 23 and not c.not_rated and not c.only_in_run and not c.only_in_test
+    assert all(r.scores[s] == 1.0 for r in c.rated for s in rating.SCORES)
+
+
 BAD_CSV = [
     ("t_s,10IMPC000000FOXB\n0,1\n1e-4,2\n", "no units"),
     ("time,10IMPC000000FOXB\ns,N\n0,1\n1e-4,2\n", "column 1 is 'time'"),

@@ -43,8 +43,8 @@ SIGN_CONVENTIONS = {
     "settings.pulse": "deceleration positive, m/s^2 (a J211-signed table is negated where it is read: "
                       "--pulse csv:PATH:j211, isomme:DIR)",
     "femur_axial_force.png, femur_stress.png": "compression positive (up)",
-    "isomme/": "SAE J211 (femur compression negative, sled acceleration negative while braking), stated in its .mme "
-               "and in each channel's 'Sign convention' line",
+    "isomme/": "SAE J211 (femur compression negative, sled acceleration negative while braking, in g), stated in its "
+               ".mme and in each channel's 'Sign convention' line",
 }
 #: SAE J211-1: femur force and moment channels are CFC 600 (SAE J211-1 Appendix C) [C].
 FEMUR_CFC = 600
