@@ -64,6 +64,23 @@ def test_the_package_s_published_examples_through_kth():
     assert r.t_start_s == pytest.approx(0.03) and r.t_end_s == pytest.approx(0.1699)
 
 
+def test_resampling_window_and_too_short_an_overlap():
+    """A 20 kHz test is resampled onto the 10 kHz grid (the README's example 1 again); --start/--end cut the window on
+    the records' own samples; an overlap of fewer than MIN_SAMPLES is not rated, with the reason."""
+    code = "11FEMRLE00VHFOZB"
+    t10, t20 = np.arange(0, 0.150, 0.0001), np.arange(0, 0.150, 0.00005)
+    run = rating.Side("run", "run", [rating.Signal(code, "run", "N", t10, np.sin(t10 * 20) * 1.3)])
+    test = rating.Side("test", "test", [rating.Signal(code, "test", "N", t20, np.sin(t20 * 20))])
+    (r,) = rating.compare(run, test).rated
+    assert r.samples == 1500 and round(r.scores["overall"], 3) == 0.713
+    same = rating.Side("same", "same", [rating.Signal(code, "same", "N", t10, np.sin(t10 * 20))])
+    (w,) = rating.compare(run, same, start=0.01, end=0.05).rated
+    assert w.samples == 401 and w.t_start_s == pytest.approx(0.01) and w.t_end_s == pytest.approx(0.05)
+    np.testing.assert_array_equal(w.reference, np.sin(t10 * 20)[100:501])  # its own samples, not interpolated
+    c = rating.compare(run, same, start=0.149)
+    assert c.rated == [] and "fewer than 20" in c.not_rated[code]
+
+
 def test_identity_rates_one(impact_run, tmp_path, capsys):
     out = tmp_path / "id"
     assert cli.main(["compare-test", str(impact_run), str(impact_run), "--out", str(out)]) == 0
