@@ -49,6 +49,7 @@ OUTPUT_NAMES = frozenset({
     "femur_axial_force.png", "femur_stress.png", "comparison_femur_l_axial.png",  # kth sled, kth compare
     "impact_force.png", "snapshot.png",  # kth impact, kth playback --snapshot
     "channels/<case_id>.npz", "failed/<case_id>.json",  # kth sweep (kth.sweeps.store)
+    "rating.csv", "rating.json", "compare_test.png",  # kth compare-test (kth.results.rating)
     "run.json", "optimize.json", "failure.json",  # run folders' completion and failure records; kth optimize's manifest
 })
 #: Upstream source files cited as external sources: OpenSim models in opensim-org/opensim-models (snapshot
