@@ -1,10 +1,12 @@
-"""Issue 28: the README's size/posture grid (examples/sweeps/postures.toml) with the default flex shells, on the whole
-model (flex shells have no half model). 96 cases, ~270 s on one core (2.8 s a case): slow."""
+"""The README's size/posture grid (examples/sweeps/postures.toml) with the default flex shells, on the whole model
+(flex shells have no half model). 96 cases, ~270 s of one core (2.8 s a case), run on a process pool: slow."""
 
 from __future__ import annotations
 
 import itertools
+import os
 import tomllib
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -32,10 +34,30 @@ def _param(case: tuple) -> object:
     return pytest.param(*case, marks=marks, id="-".join(str(x) for x in case))
 
 
+def _peak(case: tuple) -> tuple[float, bool] | str:
+    """(largest left-midshaft force, every sample finite) of one case, or the SimulationError's message."""
+    size, hip, adduction, activation = case
+    try:
+        r = run(build(SledConfig(model=ModelOptions(shells="flex", occupant=occupant(size)), activation=activation,
+                                 hip_flexion_deg=hip, hip_adduction_deg=adduction)))
+    except SimulationError as e:
+        return str(e)
+    f = r.channels["femur_l_mid_axial_N"]
+    return float(f.max()), bool(np.all(np.isfinite(f)))
+
+
+@pytest.fixture(scope="module")
+def grid_results() -> dict[tuple, tuple[float, bool] | str]:
+    """Every case once, on as many processes as there are cores (each case is independent and deterministic)."""
+    with ProcessPoolExecutor(max_workers=max(1, min(len(os.sched_getaffinity(0)), 4))) as pool:
+        return dict(zip(CASES, pool.map(_peak, CASES)))
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("size, hip, adduction, activation", [_param(c) for c in CASES])
-def test_grid_case_runs_seated_with_flex_shells(size, hip, adduction, activation):
-    r = run(build(SledConfig(model=ModelOptions(shells="flex", occupant=occupant(size)), activation=activation,
-                             hip_flexion_deg=hip, hip_adduction_deg=adduction)))
-    f = r.channels["femur_l_mid_axial_N"]
-    assert np.all(np.isfinite(f)) and 1000.0 < float(f.max()) < 30000.0  # seated (kth.scenarios.seated) and loaded
+def test_grid_case_runs_seated_with_flex_shells(grid_results, size, hip, adduction, activation):
+    result = grid_results[(size, hip, adduction, activation)]
+    if isinstance(result, str):
+        raise SimulationError(result)
+    peak, finite = result
+    assert finite and 1000.0 < peak < 30000.0  # seated (kth.scenarios.seated) and loaded
