@@ -27,6 +27,7 @@ def test_the_front_door_and_the_scenes_are_public() -> None:
     assert kth.summarize is sled_outputs.summarize and kth.write_run is sled_outputs.write_run
 
 
+@pytest.mark.slow
 def test_run_sled_test_is_build_run_summarise_write(tmp_path) -> None:
     res = kth.run_sled_test(TINY, tmp_path / "run")
     run = sled.run(sled.build(TINY))

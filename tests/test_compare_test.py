@@ -46,6 +46,7 @@ def _rated(out) -> dict[str, dict]:
     return {c["code"]: c for c in json.loads((out / "rating.json").read_text())["channels"]}
 
 
+@pytest.mark.slow
 def test_the_package_s_published_examples_through_kth():
     """The objective-rating-metrics README's two examples (its only published values: 0.713 and 0.815), through
     kth's wrapper: example 1 on one time axis, example 2 (curves starting 10 ms apart) through kth's alignment and
@@ -64,6 +65,7 @@ def test_the_package_s_published_examples_through_kth():
     assert r.t_start_s == pytest.approx(0.03) and r.t_end_s == pytest.approx(0.1699)
 
 
+@pytest.mark.slow
 def test_resampling_window_and_too_short_an_overlap():
     """A 20 kHz test is resampled onto the 10 kHz grid (the README's example 1 again); --start/--end cut the window on
     the records' own samples; an overlap of fewer than MIN_SAMPLES is not rated, with the reason."""
@@ -81,6 +83,7 @@ def test_resampling_window_and_too_short_an_overlap():
     assert c.rated == [] and "fewer than 20" in c.not_rated[code]
 
 
+@pytest.mark.slow
 def test_identity_rates_one(impact_run, tmp_path, capsys):
     out = tmp_path / "id"
     assert cli.main(["compare-test", str(impact_run), str(impact_run), "--out", str(out)]) == 0
@@ -98,6 +101,7 @@ def test_identity_rates_one(impact_run, tmp_path, capsys):
     assert "14 channel(s) rated" in printed and "10IMPC000000FOXB" in printed
 
 
+@pytest.mark.slow
 def test_a_shifted_scaled_copy_rates_as_the_package_does(impact_run, tmp_path):
     copy = _copy(impact_run, tmp_path / "copy", "COPY1", _shift_scale)
     out = tmp_path / "rated"
@@ -118,6 +122,7 @@ def test_a_shifted_scaled_copy_rates_as_the_package_does(impact_run, tmp_path):
     assert f["phase"] < 1.0 and f["magnitude"] < 1.0 and f["overall"] < 1.0
 
 
+@pytest.mark.slow
 def test_first_contact_alignment_takes_out_a_time_shift(impact_run, tmp_path):
     """A copy recorded 2 ms later (its t0): at t = 0 its phase is off; aligned at first contact the shift is 2 ms
     and the phase is 1."""
@@ -221,6 +226,7 @@ def test_sled_export_in_g_with_its_test_number(tmp_path):
     assert dv == pytest.approx(20 * 9.80665 * 0.0199, abs=1e-4)
 
 
+@pytest.mark.slow
 def test_a_sled_run_against_its_own_export_rates_one(tmp_path):
     """kth sled's ISO-MME folder (23 channels, the sled's acceleration in g) read as the test: every channel 1.0."""
     run = tmp_path / "sled"

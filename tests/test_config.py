@@ -75,6 +75,7 @@ def config_strategy(draw) -> sled.SledConfig:
         raise
 
 
+@pytest.mark.slow
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
 @given(config_strategy())
 def test_to_dict_from_dict_is_lossless(cfg):

@@ -42,6 +42,7 @@ def test_flexion_rises_monotonically(runs, variant):
     assert r.knee_deg[-1] > 0.5
 
 
+@pytest.mark.slow
 def test_extension_passive_flexor_resistance_is_present_and_measured(runs):
     with_flexor, without = runs["extension"]["shell"], runs["extension-no-flexor"]["shell"]
     assert with_flexor.passive_flexor[-1] > 0.5  # N, membrane only (no contractile tendons)

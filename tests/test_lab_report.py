@@ -51,6 +51,7 @@ def test_the_report_prints_kth_s_femur_values(run_dir, tmp_path, capsys, protoco
     assert any("left out" in t for t in texts)
 
 
+@pytest.mark.slow
 def test_bad_report_input_is_a_one_line_error(run_dir, tmp_path, capsys):
     assert main(["report", str(run_dir), "--protocol", "ncap2030"]) == 2
     assert "--protocol" in capsys.readouterr().err

@@ -81,6 +81,7 @@ def test_summary_criteria_follow_the_occupant(folders, name):
         assert occupant_criteria.SIZE_TITLES[size] in why and "50th percentile male" in why
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(SIZES))
 def test_isomme_codes_follow_the_occupant(folders, name):
     code = SIZES[name][3]
@@ -93,6 +94,7 @@ def test_isomme_codes_follow_the_occupant(folders, name):
             assert c.iso_code[10:12] == "00", c.iso_code
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(SIZES))
 def test_plot_titles_name_occupant_posture_bolster_and_feet(folders, name):
     for png in ("femur_axial_force.png", "femur_stress.png"):

@@ -108,6 +108,7 @@ def test_the_history_is_causal_and_monotone(reference):
         assert b == float(f"{min(r['objective'] for r in rows if r['generation'] <= g and r['feasible']):.10g}")
 
 
+@pytest.mark.slow
 def test_rerunning_a_finished_search_rewrites_nothing(copy, reference, capsys):
     for f in ("history.csv", "best.json"):
         (copy / f).unlink()

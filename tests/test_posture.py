@@ -135,6 +135,7 @@ def test_posture_out_of_range_names_the_field(kw, field):
         impact.ImpactConfig(speed=4.3, model=ModelOptions(shells="none"), **kw)
 
 
+@pytest.mark.slow
 def test_knees_through_each_other_fail_before_any_step():
     """Both thighs adducted 10 deg put the knees through each other: an error naming the field, when the scene is
     built (before a step runs or a file is written); with the indented-foam bolster its fixed faces overlap at 5."""

@@ -116,6 +116,7 @@ def test_the_j211_twin_runs_the_same_crash_and_the_unmarked_one_is_refused(twins
     assert not (twins / "x").exists()
 
 
+@pytest.mark.slow
 def test_kth_s_isomme_export_imports_as_the_run_s_pulse(twins, tmp_path):
     out = tmp_path / "again"
     assert main(["sled", *QUICK, "--pulse", f"isomme:{twins / 'pos' / 'isomme'}", "--out", str(out)]) == 0
@@ -128,6 +129,7 @@ def test_kth_s_isomme_export_imports_as_the_run_s_pulse(twins, tmp_path):
     assert pb == pytest.approx(pa, rel=1e-3)
 
 
+@pytest.mark.slow
 def test_every_run_file_states_its_sign(twins):
     s = json.loads((twins / "pos" / "summary.json").read_text())
     signs = s["sign_conventions"]

@@ -68,6 +68,7 @@ def _png_run_id(p: Path) -> str:
 # ---------------------------------------------------------------- written whole, every file the run's
 
 
+@pytest.mark.slow
 def test_every_file_of_a_sled_folder_carries_its_run_id(finished):
     marker = run_folder.check_run(finished)
     rid = json.loads((finished / "summary.json").read_text())["run_id"]
@@ -154,6 +155,7 @@ def test_readers_refuse_a_folder_without_its_marker(finished, tmp_path, capsys):
         playback.load_run(d)
 
 
+@pytest.mark.slow
 def test_readers_refuse_a_mixed_folder(runs, finished, tmp_path, capsys):
     other = tmp_path / "other"
     sled_outputs.write_run(other, runs[1], frames=True)

@@ -102,6 +102,7 @@ def test_coarse_settle_stays_inside_one_cases_reproducibility(coarse_vs_fine):
     np.testing.assert_array_equal(a.t, b.t)  # the recorded samples are the same dt apart
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not batched.available(), reason="no C compiler for the batched path")
 def test_batched_coarse_settle_matches_the_default_path(coarse_vs_fine):
     ref, nat = coarse_vs_fine[4e-4]
@@ -196,6 +197,7 @@ def test_settle_max_runs_until_the_occupant_is_static(hamstring_runs):
     np.testing.assert_array_equal(hamstring_runs["max"][0].t, hamstring_runs["fixed"][0].t)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not batched.available(), reason="no C compiler for the batched path")
 def test_batched_settle_max_matches_the_default_path(hamstring_runs):
     ref, nat = hamstring_runs["max"]

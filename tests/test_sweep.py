@@ -75,6 +75,7 @@ def test_cli_rejects_a_bad_file_before_running(tmp_path, capsys):
 
 # --- cases ------------------------------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_all_subsets_of_one_leg_is_8192_cases_on_both_legs():
     s = sweeps.parse_sweep('[activation]\nsubsets = "all"\n')
     cases = list(s.cases())

@@ -104,6 +104,7 @@ def test_half_model_channels_mirror(pairs):
                                                                                               "bolster_r")])
 
 
+@pytest.mark.slow
 def test_half_model_reproduces_the_full_model(pairs):
     """Pre-load within 1 % (+ 2 N) and peak midshaft force within 3 %: the half model differs from the full one only
     by MuJoCo's contact regularisation, which scales with each contact's effective mass (its diagonal of the
@@ -115,6 +116,7 @@ def test_half_model_reproduces_the_full_model(pairs):
         assert half["momentum_check"]["relative_error_x"] < 1e-3, name
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not batched.available(), reason="no C compiler for kth.scenarios.sled.batched")
 def test_batched_half_model_matches_python_half_model(pairs):
     cfg = sled.SledConfig(model=RIGID, activation="set1", symmetric=True)
