@@ -29,7 +29,7 @@ def test_custom_lists_levels_and_sides():
 
 
 @pytest.mark.parametrize("spec,match", [
-    ("set4", "unknown muscle 'set4'"),
+    ("set4", "unknown muscle 'set4' and no named set of that name; named sets: passive, set1, set2, set3"),
     ("recfem,vaslatt", "unknown muscle 'vaslatt'"),
     ({"recfem": 1.5}, r"activation level must be in \[0, 1\], got 1.5"),
     ({"recfem": float("nan")}, "activation level"),

@@ -110,6 +110,13 @@ def activation_set(spec: str | Mapping[str, float] | list[str], *, level: float 
             except ValueError:
                 raise ConfigError(f"activation {tok!r}: level {lv_text!r} is not a number") from None
         label = label or spec
+        if len(items) == 1:  # one name that is no set: a mistyped set name as likely as a muscle's, so list both
+            (only,) = items
+            base, sep, side = only.rpartition("_")
+            muscle = base if sep and side in SIDES else only
+            if muscle not in valid:
+                raise ConfigError(f"activation set {label!r}: unknown muscle {muscle!r} and no named set of that "
+                                  f"name; named sets: {', '.join(named_sets())}; valid muscles: {', '.join(valid)}")
     elif isinstance(spec, Mapping):
         items = dict(spec)
         label = label or "custom"

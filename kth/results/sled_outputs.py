@@ -307,9 +307,11 @@ def plot_stress(path: Path, t: np.ndarray, ch: Mapping[str, np.ndarray], title: 
     for s in SIDES:
         for c in SECTIONS:
             ax.plot(t * 1e3, ch[f"femur_{s}_{c}_stress_Pa"] / 1e6, label=f"femur_{s} {c}")
-    ax.axhline(criteria.ultimate_stress("femur") / 1e6, color="r", ls="--", label="190 MPa (cortical bone)")
+    limit = criteria.ultimate_stress("femur") / 1e6
+    ax.axhline(limit, color="r", ls="--",
+               label=f"{limit:.0f} MPa, cortical bone's ultimate compressive strength (Nahum and Melvin 2002, thesis)")
     ax.set_xlabel("time from pulse start [ms]")
-    ax.set_ylabel("peak compressive stress [MPa]")
+    ax.set_ylabel("peak compressive stress, CFC 600 F and M [MPa]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(title or "femur section stress, F/A + M c / I", fontsize=9 if title else None)
