@@ -48,7 +48,7 @@ from kth.scenarios.divergence import StepGuard, active_warnings, check_health, s
 from kth.scenarios.posture_check import check_knee_meets_face, check_no_penetration, colliding_geoms
 from kth.scenarios.seated import check_seated, seated_start
 from kth.scenarios.sled import foam
-from kth.scenarios.sled.config import POSTURE_KEYS, SUPPORTED_TIMESTEPS, check_posture_angles, model_muscles
+from kth.scenarios.sled.config import POSTURE_KEYS, check_posture_angles, check_timestep, model_muscles
 from kth.scenarios.sled.scene import LEG_CONTACT_BIT, knee_clearance, muscle_driver, upper_body_mass
 from kth.scenarios.tissue_contact import TissueContactDriver, knee_bone_point
 from kth.versions import versions
@@ -247,9 +247,7 @@ class ImpactConfig:
             raise ConfigError(f"side must be one of {', '.join(SIDES)}, got {self.side!r}")
         if not isinstance(self.model, ModelOptions):
             raise ConfigError(f"model must be a kth.body.model.ModelOptions, got {self.model!r}")
-        if not any(math.isclose(self.model.timestep, t) for t in SUPPORTED_TIMESTEPS):
-            raise ConfigError(f"timestep {self.model.timestep!r} s is not supported; valid: "
-                              f"{', '.join(f'{t:g}' for t in SUPPORTED_TIMESTEPS)}")
+        check_timestep(self.model.timestep)
         if not self.model.free_pelvis or tuple(self.model.sides) != SIDES:
             raise ConfigError("model: the impact scene seats the whole occupant (free_pelvis=True, both sides)")
         if self.settle is not None:
