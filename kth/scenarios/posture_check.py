@@ -8,6 +8,7 @@ from typing import Any
 
 import mujoco
 
+from kth.body.knee_tissue import KneeTissue
 from kth.errors import ConfigError
 
 #: Penetration [m] beyond which a contact at the posture counts as a body through a scene part or another body [A]:
@@ -23,7 +24,7 @@ PENETRATION_TOL = 1e-3
 #: tibial tuberosity: the tissue law's drops), and the penetration tolerance. Measured nearest parts: NB0221's neutral
 #: posture, its tibial tuberosity 3 mm nearer its bolster than the patella's contact box; hip 105 deg, the tibia 2 mm;
 #: knee 60 deg, the tibia's shaft 25 mm (the shin meets the face first).
-FIRST_TOUCH_TOL = 0.008 + PENETRATION_TOL
+FIRST_TOUCH_TOL = KneeTissue.load().thickness + PENETRATION_TOL
 
 
 def posture_fields(config: Any, extra: Sequence[str] = ()) -> tuple[str, str]:

@@ -11,6 +11,7 @@ import mujoco
 import numpy as np
 
 from kth.body.skeleton import SECTIONS
+from kth.data_files import load_toml
 from kth.errors import UnseatedError
 from kth.scenarios.divergence import STATE_SPEC, active_warnings, state_dump
 from kth.scenarios.posture_check import soft_pair
@@ -27,7 +28,7 @@ PENETRATION_M = 0.005
 #: Largest femur section force at the settle's end [N]: FMVSS 208's femur limit for the mid-size male dummy, 10 kN
 #: (kth/data/criteria.toml [fmvss208]) [C]: a static pre-load at an injury limit is no seated state. Settled sets
 #: carry <= 1.55 kN (set 1, the large male); the unseatable hip 110 / knee 60 settle carried 52 kN.
-PRELOAD_MAX_N = 10_000.0
+PRELOAD_MAX_N = float(load_toml("criteria.toml")["fmvss208"]["hybrid3_50m_limit_N"])
 
 
 @dataclass(frozen=True)
